@@ -4,8 +4,10 @@ Each module-scoped fixture runs its gprMax models once (single-threaded subproce
 nothing cached between sessions). The ray model is run at the FDTD's snapped antenna positions; its trace is
 turned into a Hertzian dipole's far field (compare.dipole_field: -D^(1/2) in 2D, -d/dt in 3D) before waveform
 comparisons, and the FDTD direct wave (and, for targets, the background) is removed by subtracting a reference
-run. Tolerances are those of GitHub issue 4 ("Cross-check against FDTD"); the measured figures are printed
-(run with -s to see them) and documented in gprsar/fdtd/README.md.
+run. The short metal pipe is also solved exactly by boundary elements (gprsar/fdtd/bem_reference.py,
+bempp-cl), which checks the FDTD reference itself on a curved, stair-cased target. Tolerances are those of
+GitHub issue 4 ("Cross-check against FDTD"); the measured figures are printed (run with -s to see them) and
+documented in gprsar/fdtd/README.md.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from gprsar.fdtd.compare import (amplitude_ratio_db, dipole_field, hyperbola_mis
 from gprsar.fdtd.gprmax_models import FdtdSettings, build_model, free_space, run_model, without_targets
 from gprsar.forward.antenna import VivaldiPattern
 from gprsar.forward.synthesize import synthesize
+from gprsar.forward.waveforms import ricker_gprmax
 from gprsar.scene import C0, MU0, SoilLayer, Target
 
 pytestmark = pytest.mark.slow
@@ -327,9 +330,11 @@ def model3d():
     sphere, _ = scene_file("fdtd_3d_sphere")
     pipe = replace(sc, targets=(Target("pipe", "cylinder", 0.0, 0.0, LYING_DEPTH, diameter=LYING_DIAMETER,
                                        length=LYING_LENGTH),))
+    pipe_te = replace(pipe, targets=(replace(pipe.targets[0], yaw_deg=90.0),))  # across the dipole: TE
+    pipe_air = replace(pipe, layers=(SoilLayer(eps_r=1.0, sigma=0.0),))  # the same pipe in free space
     runs, wall = {}, 0.0
     for key, s in (("free", free_space(sc)), ("halfspace", without_targets(sc)), ("disk", sc), ("sphere", sphere),
-                   ("pipe", pipe)):
+                   ("pipe", pipe), ("pipe_te", pipe_te), ("pipe_air", pipe_air)):
         m = build_model(s, tx0, rx0, EXT3, ST3, title=key)
         runs[key] = run_model(m, timeout_s=400)
         wall += runs[key].wall_s
@@ -339,14 +344,19 @@ def model3d():
     fd = {"surface": resample(runs["free"].t, runs["halfspace"].trace - runs["free"].trace, t),
           "disk": resample(runs["free"].t, runs["disk"].trace - runs["halfspace"].trace, t),
           "sphere": resample(runs["free"].t, runs["sphere"].trace - runs["halfspace"].trace, t),
-          "pipe": resample(runs["free"].t, runs["pipe"].trace - runs["halfspace"].trace, t)}
+          "pipe": resample(runs["free"].t, runs["pipe"].trace - runs["halfspace"].trace, t),
+          "pipe_te": resample(runs["free"].t, runs["pipe_te"].trace - runs["halfspace"].trace, t),
+          "pipe_air": resample(runs["free"].t, runs["pipe_air"].trace - runs["free"].trace, t)}
     hs = ray_trace(without_targets(sc), radar, tx, rx)[1]
     ray = {"surface": hs, "disk": ray_trace(sc, radar, tx, rx)[1] - hs,
-           "sphere": ray_trace(sphere, radar, tx, rx)[1] - hs, "pipe": ray_trace(pipe, radar, tx, rx)[1] - hs}
+           "sphere": ray_trace(sphere, radar, tx, rx)[1] - hs, "pipe": ray_trace(pipe, radar, tx, rx)[1] - hs,
+           "pipe_te": ray_trace(pipe_te, radar, tx, rx)[1] - hs,
+           "pipe_air": ray_trace(pipe_air, radar, tx, rx)[1] - ray_trace(without_targets(pipe_air), radar, tx, rx)[1]}
     # 3D Hertzian dipole of moment I dx: E = -mu0 dx / (4 pi) dI/dt / r, so the ray trace (1/m) maps absolutely
     scale = MU0 * ST3.dx / (4 * math.pi)
     rayf = {k: scale * dipole_field(v, radar.dt, 3) for k, v in ray.items()}
-    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=rayf, sc=sc, sphere=sphere, fc=radar.ricker_fc, tx=tx, rx=rx)
+    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=rayf, sc=sc, sphere=sphere, fc=radar.ricker_fc, tx=tx, rx=rx,
+                pipe_air=pipe_air)
 
 
 def test_3d_surface_echo_absolute_amplitude(model3d):
@@ -425,22 +435,86 @@ def _target_3d(d: dict, key: str, depth: float) -> dict:
     return out
 
 
-def test_3d_sphere_echo(model3d):
-    r = _target_3d(model3d, "sphere", model3d["sphere"].targets[0].depth)
+def _assert_target_3d(r: dict) -> None:
+    """Issue 4's tolerances for a 3D target echo: polarity, arrival time, correlation, amplitude (1.5 dB)."""
     assert r["pol_f"] == -1 and r["pol_r"] == -1
     assert abs(r["dt"]) <= T_SPEC
     assert r["corr"] >= 0.9
     assert abs(r["diff_db"]) <= 1.5
+
+
+def test_3d_sphere_echo(model3d):
+    r = _target_3d(model3d, "sphere", model3d["sphere"].targets[0].depth)
+    _assert_target_3d(r)
+
+
+def test_3d_lying_pipe_te_echo(model3d):
+    """The same short pipe across the dipole (E across its axis, TE): within the tolerance."""
+    r = _target_3d(model3d, "pipe_te", LYING_DEPTH)
+    _assert_target_3d(r)
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "short metal pipe, 8 cm x 20 cm (ka ~ 2 in the soil): with the exact infinite-cylinder series on its "
-    "cross-section the apex time agrees (0.011 ns) and the correlation is 0.993, but the echo is 1.58 dB weak "
-    "(was 1.68 dB with plain PO; tolerance 1.5 dB); presumably its finite length (20 cm ~ 1.6 wavelengths, ends "
-    "within the first Fresnel zone), which stays physical optics: a documented limitation of the ray model"))
+    "short metal pipe along the dipole (E along its axis, TM; 8 cm x 20 cm, ka ~ 2 in the soil): time (0.011 ns) "
+    "and correlation (0.993) agree, the echo is 1.58 dB weak (tolerance 1.5 dB). Not the interface (the same pipe "
+    "in free space: -1.7 dB), not facet sampling (converged to 0.07 dB), not the FDTD: the exact boundary-element "
+    "solution (test_bem_pipe_near_field_matches_fdtd) agrees with gprMax to 0.6 dB and is 1.0-1.3 dB above the ray "
+    "model. The ray model's finite-length TM response (PO along the axis times the infinite-cylinder series) "
+    "misses the near-field end/length response of a pipe shorter than ~2 wavelengths; see gprsar/fdtd/README.md"))
 def test_3d_lying_pipe_echo(model3d):
     r = _target_3d(model3d, "pipe", LYING_DEPTH)
-    assert r["pol_f"] == -1 and r["pol_r"] == -1
-    assert r["corr"] >= 0.9
-    assert abs(r["diff_db"]) <= 1.5
-    assert abs(r["dt"]) <= T_SPEC
+    _assert_target_3d(r)
+
+
+def _mie_pec_backscatter(ka: float) -> float:
+    """Mie series: backscatter cross-section sigma / (pi a^2) [-] of a PEC sphere of electrical radius ka."""
+    from scipy.special import spherical_jn, spherical_yn
+    s = 0j
+    for n in range(1, int(ka + 4 * ka ** (1 / 3) + 10)):
+        jn, jnp = spherical_jn(n, ka), spherical_jn(n, ka, True)
+        hn, hnp = jn + 1j * spherical_yn(n, ka), jnp + 1j * spherical_yn(n, ka, True)
+        s += (-1) ** n * (2 * n + 1) * (jn / hn - (jn + ka * jnp) / (hn + ka * hnp))
+    return abs(s) ** 2 / ka**2
+
+
+def test_bem_sphere_backscatter_matches_mie():
+    """The boundary-element reference (bem_reference.py) against the Mie series of a PEC sphere (ka = 1)."""
+    from gprsar.fdtd.bem_reference import plane_wave_backscatter, sphere_grid
+    grid = sphere_grid(1.0, 3)  # 512 triangles
+    f = C0 / (2 * math.pi)  # k = 1 /m, ka = 1
+    F = plane_wave_backscatter(grid, f)
+    err = 10 * math.log10(4 * math.pi * abs(F) ** 2 / math.pi / _mie_pec_backscatter(1.0))
+    note("bem_sphere_vs_mie_db", err)
+    assert abs(err) <= 0.3
+
+
+BEM_FREQS = (1.0e9, 1.5e9, 2.0e9)
+
+
+def test_bem_pipe_near_field_matches_fdtd(model3d):
+    """Exact (EFIE) echo of the short pipe in free space, dipole at TX, E at RX, against gprMax per frequency.
+
+    Shows that the FDTD reference is right for the pipe (stair-cased 4 mm cells) and measures the ray model's
+    deficit on the same quantity (printed, not asserted: the xfail above).
+    """
+    from gprsar.fdtd.bem_reference import dipole_scattered_field, pec_cylinder_grid
+    d = model3d
+    tg = d["pipe_air"].targets[0]
+    r = tg.diameter / 2
+    t, dt = d["t"], d["dt"]
+    nfft = 16384
+    fg = np.fft.rfftfreq(nfft, dt)
+    src = np.fft.rfft(ricker_gprmax(t, d["fc"]), nfft)  # gprMax's source current [A]
+    h_fdtd = np.fft.rfft(d["fdtd"]["pipe_air"], nfft) / src
+    h_ray = np.fft.rfft(d["rayf"]["pipe_air"], nfft) / src
+    for f in BEM_FREQS:
+        grid = pec_cylinder_grid(r, tg.length, min(C0 / f / 10, r / 3), (tg.x, tg.y, -tg.depth - r), tg.yaw_deg)
+        e = dipole_scattered_field(grid, f, d["tx"], d["rx"], dipole_length=ST3.dx)
+        i = int(round(f / fg[1]))
+        db_f, ph_f = 20 * math.log10(abs(h_fdtd[i] / e)), math.degrees(np.angle(h_fdtd[i] / e))
+        note(f"bem_pipe_air_{f / 1e9:.1f}GHz_fdtd_over_bem_db", db_f)
+        note(f"bem_pipe_air_{f / 1e9:.1f}GHz_fdtd_over_bem_deg", ph_f)
+        note(f"bem_pipe_air_{f / 1e9:.1f}GHz_ray_over_bem_db", 20 * math.log10(abs(h_ray[i] / e)))
+        note(f"bem_pipe_air_{f / 1e9:.1f}GHz_ray_over_bem_deg", math.degrees(np.angle(h_ray[i] / e)))
+        assert abs(db_f) <= 1.0
+        assert abs(ph_f) <= 10.0

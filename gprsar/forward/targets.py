@@ -27,7 +27,9 @@ Every target is turned into subsurface "items" (a `ScattererSet`) that the synth
   synthesize multiplies their PO echo per frequency by the exact/PO ratio of an infinitely long PEC cylinder
   (cylinder_series.py: eigenfunction series, creeping waves and the resonance region included), TM for the
   polarisation share cos^2(psi) along the axis and TE for sin^2(psi) across it; this replaces rho for them
-  (rho = 1 on their facets). Finite length (end effects) stays physical optics.
+  (rho = 1 on their facets). Finite length (end effects) stays physical optics: for pipes shorter than ~2
+  wavelengths the echo along the polarisation (TM) is then 1.0-1.3 dB below the exact (BEM) and FDTD ones
+  (measured on an 8 cm x 20 cm pipe, gprsar/fdtd/README.md).
 The Fresnel coefficient at the target is the normal-incidence value for all facets (an approximation).
 """
 
