@@ -20,8 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.special import spherical_jn, spherical_yn
 
 from gprsar.config.scene_schema import load_scene_file
+from gprsar.fdtd.bem_reference import dipole_scattered_field, pec_cylinder_grid, plane_wave_backscatter, sphere_grid
 from gprsar.fdtd.compare import (amplitude_ratio_db, dipole_field, hyperbola_misfit, pick_envelope_peak, polarity,
                                  reference_pulse, resample, waveform_correlation, windowed)
 from gprsar.fdtd.gprmax_models import FdtdSettings, build_model, free_space, run_model, without_targets
@@ -468,7 +470,6 @@ def test_3d_lying_pipe_echo(model3d):
 
 def _mie_pec_backscatter(ka: float) -> float:
     """Mie series: backscatter cross-section sigma / (pi a^2) [-] of a PEC sphere of electrical radius ka."""
-    from scipy.special import spherical_jn, spherical_yn
     s = 0j
     for n in range(1, int(ka + 4 * ka ** (1 / 3) + 10)):
         jn, jnp = spherical_jn(n, ka), spherical_jn(n, ka, True)
@@ -479,7 +480,6 @@ def _mie_pec_backscatter(ka: float) -> float:
 
 def test_bem_sphere_backscatter_matches_mie():
     """The boundary-element reference (bem_reference.py) against the Mie series of a PEC sphere (ka = 1)."""
-    from gprsar.fdtd.bem_reference import plane_wave_backscatter, sphere_grid
     grid = sphere_grid(1.0, 3)  # 512 triangles
     f = C0 / (2 * math.pi)  # k = 1 /m, ka = 1
     F = plane_wave_backscatter(grid, f)
@@ -497,7 +497,6 @@ def test_bem_pipe_near_field_matches_fdtd(model3d):
     Shows that the FDTD reference is right for the pipe (stair-cased 4 mm cells) and measures the ray model's
     deficit on the same quantity (printed, not asserted: the xfail above).
     """
-    from gprsar.fdtd.bem_reference import dipole_scattered_field, pec_cylinder_grid
     d = model3d
     tg = d["pipe_air"].targets[0]
     r = tg.diameter / 2

@@ -64,7 +64,8 @@ def cylinder_mesh(radius: float, length: float, h: float) -> tuple[np.ndarray, n
         for k in range(len(rings) - 1):
             for i in range(nth):
                 i1 = (i + 1) % nth
-                tris += [(rings[k][i], rings[k][i1], rings[k + 1][i1]), (rings[k][i], rings[k + 1][i1], rings[k + 1][i])]
+                a, b = rings[k], rings[k + 1]
+                tris += [(a[i], a[i1], b[i1]), (a[i], b[i1], b[i])]
         tris += [(rings[-1][i], rings[-1][(i + 1) % nth], centre) for i in range(nth)]
     V = np.array(verts, dtype=np.float64).T
     T = np.array(tris, dtype=np.uint32).T
