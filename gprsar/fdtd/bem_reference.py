@@ -23,6 +23,7 @@ import contextlib
 import io
 import math
 
+import numba
 import numpy as np
 import scipy.linalg
 
@@ -94,6 +95,14 @@ def sphere_grid(radius: float, level: int = 3):
     return _bempp().Grid(g.vertices * float(radius), g.elements)
 
 
+@numba.njit(cache=True)
+def _tangential_trace(ex, ey, ez, n, result):
+    """result = E x n, the EFIE's right-hand side for the incident field E at a point with normal n."""
+    result[0] = ey * n[2] - ez * n[1]
+    result[1] = ez * n[0] - ex * n[2]
+    result[2] = ex * n[1] - ey * n[0]
+
+
 def _solve(grid, k: float, trace_fun):
     """RWG coefficients of the EFIE solution for the incident tangential trace `trace_fun`."""
     bempp = _bempp()
@@ -113,10 +122,7 @@ def plane_wave_backscatter(grid, f: float, pol_enu=(1.0, 0.0, 0.0), eps_host: fl
     @bempp.complex_callable
     def trace(x, n, domain_index, result):
         e = np.exp(-1j * k * x[2])
-        ex, ey = px * e, py * e
-        result[0] = ey * n[2]
-        result[1] = -ex * n[2]
-        result[2] = ex * n[1] - ey * n[0]
+        _tangential_trace(px * e, py * e, 0.0 * e, n, result)
 
     rwg, sol = _solve(grid, k, trace)
     ff = bempp.operators.far_field.maxwell.electric_field(rwg, np.array([[0.0], [0.0], [1.0]]), k)
@@ -145,10 +151,7 @@ def dipole_scattered_field(grid, f: float, tx_enu, rx_enu, pol_enu=(1.0, 0.0, 0.
         a = 1.0 + 1j / kR - 1.0 / (kR * kR)  # exp(-i w t) dipole field: a p - b (p.u) u
         b = 1.0 + 3j / kR - 3.0 / (kR * kR)
         pu = px * ux + py * uy + pz * uz
-        ex, ey, ez = e * (a * px - b * pu * ux), e * (a * py - b * pu * uy), e * (a * pz - b * pu * uz)
-        result[0] = ey * n[2] - ez * n[1]
-        result[1] = ez * n[0] - ex * n[2]
-        result[2] = ex * n[1] - ey * n[0]
+        _tangential_trace(e * (a * px - b * pu * ux), e * (a * py - b * pu * uy), e * (a * pz - b * pu * uz), n, result)
 
     rwg, sol = _solve(grid, k, trace)
     pot = bempp.operators.potential.maxwell.electric_field(rwg, np.asarray(rx_enu, float)[:, None], k)

@@ -12,7 +12,7 @@ The computational box `extent` is the physical region; gprMax's PML (`pml_cells`
 the layers continue into the PML (so they act as infinite half-spaces). Positions are snapped to the grid
 (`FdtdModel.tx_enu`/`rx_enu` are the snapped positions to give the ray model).
 The source is gprMax's Ricker (current of a Hertzian dipole, peak 1 A at sqrt(2)/fc after its start), so the
-radiated far field is -dI/dt / r in 3D and -D^(1/2) I / sqrt(r) in 2D (see compare.source_transfer).
+radiated far field is -dI/dt / r in 3D and -D^(1/2) I / sqrt(r) in 2D (see compare.dipole_field).
 Runs go through `python -m gprMax` in a subprocess with OMP_NUM_THREADS=1 (`#omp_threads: 1`) in a temporary
 directory that is removed afterwards; `run_model` returns the receiver trace.
 """
