@@ -26,7 +26,8 @@ from gprsar.config.scene_schema import load_scene_file
 from gprsar.fdtd.bem_reference import dipole_scattered_field, pec_cylinder_grid, plane_wave_backscatter, sphere_grid
 from gprsar.fdtd.compare import (amplitude_ratio_db, dipole_field, hyperbola_misfit, pick_envelope_peak, polarity,
                                  reference_pulse, resample, waveform_correlation, windowed)
-from gprsar.fdtd.gprmax_models import FdtdSettings, build_model, free_space, run_model, without_targets
+from gprsar.fdtd.gprmax_models import (FdtdSettings, build_model, free_space, run_model, run_models,
+                                      without_targets)
 from gprsar.forward.antenna import VivaldiPattern
 from gprsar.forward.synthesize import synthesize
 from gprsar.forward.waveforms import ricker_gprmax
@@ -256,24 +257,24 @@ def bscan():
     rod = sc.targets[0]
     tx0, rx0 = np.array([0.0, -SEP / 2, BSCAN_H]), np.array([0.0, SEP / 2, BSCAN_H])
     ref_model = build_model(without_targets(sc), tx0, rx0, EXT_B, ST_B, title="bscan reference")
-    ref = run_model(ref_model)
-    wall = ref.wall_s
+    thin = replace(sc, targets=(replace(rod, diameter=THIN_ROD_DIAMETER),))  # 4 cm, ka ~ 1.5: resonance region
+    models = {"ref": ref_model, "thin": build_model(thin, tx0, rx0, EXT_B, ST_B, title="thin rod")}
+    models.update({float(off): build_model(replace(sc, targets=(replace(rod, y=float(off)),)), tx0, rx0, EXT_B, ST_B,
+                                           title=f"rod at {off}") for off in BSCAN_OFFSETS})
+    runs = run_models(models)
+    ref = runs["ref"]
+    wall = sum(r.wall_s for r in runs.values())
     tx, rx = ref_model.tx_enu, ref_model.rx_enu
     t = radar.t0 + radar.dt * np.arange(radar.n_samples)
     fd, ry = [], []
     for off in BSCAN_OFFSETS:
-        moved = replace(sc, targets=(replace(rod, y=float(off)),))
-        r = run_model(build_model(moved, tx0, rx0, EXT_B, ST_B, title=f"rod at {off}"))
-        wall += r.wall_s
+        r = runs[float(off)]
         fd.append(resample(r.t, r.trace - ref.trace, t))
         # the ray model moves the antennas instead (same relative geometry)
         txo, rxo = tx - [0.0, off, 0.0], rx - [0.0, off, 0.0]
         ry.append(ray_trace(sc, radar, txo, rxo)[1] - ray_trace(without_targets(sc), radar, txo, rxo)[1])
-    # a thin rod (4 cm, ka ~ 1.5: resonance region) at the apex, against the same reference run
-    thin = replace(sc, targets=(replace(rod, diameter=THIN_ROD_DIAMETER),))
-    r = run_model(build_model(thin, tx0, rx0, EXT_B, ST_B, title="thin rod"))
-    wall += r.wall_s
-    thin_f = resample(r.t, r.trace - ref.trace, t)
+    # the thin rod at the apex, against the same reference run
+    thin_f = resample(runs["thin"].t, runs["thin"].trace - ref.trace, t)
     thin_r = ray_trace(thin, radar, tx, rx)[1] - ray_trace(without_targets(sc), radar, tx, rx)[1]
     note("runtime_2d_bscan_s", wall)
     rayf = [dipole_field(y, radar.dt, 2) for y in ry]
@@ -321,44 +322,66 @@ def test_bscan_metal_polarity_and_waveform(bscan):
 H3 = 0.20
 EXT3 = (-0.16, 0.16, -0.16, 0.16, -0.16, 0.24)
 ST3 = FdtdSettings(dx=0.004, pml_cells=10, time_window=4.5e-9, fc=1.2e9, dims=3)
+# the short pipe along the dipole is checked on 2 mm cells: on 4 mm cells (10 across its radius, ~15 per soil
+# wavelength at 2.5 GHz) gprMax overestimates its echo by ~0.4 dB (measured: pipe/surface ratio 0.36 dB
+# higher than at 2 mm; in free space 0.55 dB above the exact BEM solution at 2 GHz, 0.35 dB at 2 mm)
+ST3_FINE = replace(ST3, dx=0.002)
 LYING_DIAMETER, LYING_LENGTH, LYING_DEPTH = 0.08, 0.20, 0.06  # short metal pipe along x in the 3D model [m]
+
+
+def _ray_3d(traces: dict, dx: float, dt: float) -> dict:
+    """Ray traces (1/m) as the 3D Hertzian dipole's field: E = -mu0 dx / (4 pi) dI/dt / r, absolute (V/m)."""
+    return {k: MU0 * dx / (4 * math.pi) * dipole_field(v, dt, 3) for k, v in traces.items()}
 
 
 @pytest.fixture(scope="module")
 def model3d():
-    """3D gprMax echoes (surface: half-space minus free space; disk: disk run minus half-space) and ray traces."""
+    """3D gprMax echoes (surface: half-space minus free space; targets: target run minus half-space), ray traces."""
     sc, radar = scene_file("fdtd_3d_disk")
     tx0, rx0 = np.array([0.0, -SEP / 2, H3]), np.array([0.0, SEP / 2, H3])
     sphere, _ = scene_file("fdtd_3d_sphere")
-    pipe = replace(sc, targets=(Target("pipe", "cylinder", 0.0, 0.0, LYING_DEPTH, diameter=LYING_DIAMETER,
-                                       length=LYING_LENGTH),))
-    pipe_te = replace(pipe, targets=(replace(pipe.targets[0], yaw_deg=90.0),))  # across the dipole: TE
-    pipe_air = replace(pipe, layers=(SoilLayer(eps_r=1.0, sigma=0.0),))  # the same pipe in free space
-    runs, wall = {}, 0.0
-    for key, s in (("free", free_space(sc)), ("halfspace", without_targets(sc)), ("disk", sc), ("sphere", sphere),
-                   ("pipe", pipe), ("pipe_te", pipe_te), ("pipe_air", pipe_air)):
-        m = build_model(s, tx0, rx0, EXT3, ST3, title=key)
-        runs[key] = run_model(m, timeout_s=400)
-        wall += runs[key].wall_s
-    tx, rx = m.tx_enu, m.rx_enu
-    note("runtime_3d_s", wall)
+    pipe_te = replace(sc, targets=(Target("pipe", "cylinder", 0.0, 0.0, LYING_DEPTH, diameter=LYING_DIAMETER,
+                                          length=LYING_LENGTH, yaw_deg=90.0),))  # across the dipole: TE
+    models = {key: build_model(s, tx0, rx0, EXT3, ST3, title=key)
+              for key, s in (("free", free_space(sc)), ("halfspace", without_targets(sc)), ("disk", sc),
+                             ("sphere", sphere), ("pipe_te", pipe_te))}
+    runs = run_models(models, timeout_s=400)
+    tx, rx = models["free"].tx_enu, models["free"].rx_enu
+    note("runtime_3d_s", sum(r.wall_s for r in runs.values()))
     t = radar.t0 + radar.dt * np.arange(radar.n_samples)
-    fd = {"surface": resample(runs["free"].t, runs["halfspace"].trace - runs["free"].trace, t),
-          "disk": resample(runs["free"].t, runs["disk"].trace - runs["halfspace"].trace, t),
-          "sphere": resample(runs["free"].t, runs["sphere"].trace - runs["halfspace"].trace, t),
-          "pipe": resample(runs["free"].t, runs["pipe"].trace - runs["halfspace"].trace, t),
-          "pipe_te": resample(runs["free"].t, runs["pipe_te"].trace - runs["halfspace"].trace, t),
-          "pipe_air": resample(runs["free"].t, runs["pipe_air"].trace - runs["free"].trace, t)}
+    fd = {"surface": resample(runs["free"].t, runs["halfspace"].trace - runs["free"].trace, t)}
+    fd.update({k: resample(runs["free"].t, runs[k].trace - runs["halfspace"].trace, t)
+               for k in ("disk", "sphere", "pipe_te")})
     hs = ray_trace(without_targets(sc), radar, tx, rx)[1]
     ray = {"surface": hs, "disk": ray_trace(sc, radar, tx, rx)[1] - hs,
-           "sphere": ray_trace(sphere, radar, tx, rx)[1] - hs, "pipe": ray_trace(pipe, radar, tx, rx)[1] - hs,
-           "pipe_te": ray_trace(pipe_te, radar, tx, rx)[1] - hs,
+           "sphere": ray_trace(sphere, radar, tx, rx)[1] - hs, "pipe_te": ray_trace(pipe_te, radar, tx, rx)[1] - hs}
+    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=_ray_3d(ray, ST3.dx, radar.dt), sc=sc, sphere=sphere,
+                fc=radar.ricker_fc, tx=tx, rx=rx)
+
+
+@pytest.fixture(scope="module")
+def pipe3d():
+    """The short pipe along the dipole (TM) on 2 mm cells: in the soil and in free space, with their backgrounds."""
+    sc, radar = scene_file("fdtd_3d_disk")
+    tx0, rx0 = np.array([0.0, -SEP / 2, H3]), np.array([0.0, SEP / 2, H3])
+    pipe = replace(sc, targets=(Target("pipe", "cylinder", 0.0, 0.0, LYING_DEPTH, diameter=LYING_DIAMETER,
+                                       length=LYING_LENGTH),))
+    pipe_air = replace(pipe, layers=(SoilLayer(eps_r=1.0, sigma=0.0),))  # the same pipe in free space
+    models = {key: build_model(s, tx0, rx0, EXT3, ST3_FINE, title=key)
+              for key, s in (("free", free_space(sc)), ("halfspace", without_targets(sc)), ("pipe", pipe),
+                             ("pipe_air", pipe_air))}
+    runs = run_models(models, timeout_s=900)
+    tx, rx = models["free"].tx_enu, models["free"].rx_enu
+    note("runtime_3d_pipe_2mm_s", sum(r.wall_s for r in runs.values()))
+    t = radar.t0 + radar.dt * np.arange(radar.n_samples)
+    fd = {"surface": resample(runs["free"].t, runs["halfspace"].trace - runs["free"].trace, t),
+          "pipe": resample(runs["free"].t, runs["pipe"].trace - runs["halfspace"].trace, t),
+          "pipe_air": resample(runs["free"].t, runs["pipe_air"].trace - runs["free"].trace, t)}
+    hs = ray_trace(without_targets(sc), radar, tx, rx)[1]
+    ray = {"surface": hs, "pipe": ray_trace(pipe, radar, tx, rx)[1] - hs,
            "pipe_air": ray_trace(pipe_air, radar, tx, rx)[1] - ray_trace(without_targets(pipe_air), radar, tx, rx)[1]}
-    # 3D Hertzian dipole of moment I dx: E = -mu0 dx / (4 pi) dI/dt / r, so the ray trace (1/m) maps absolutely
-    scale = MU0 * ST3.dx / (4 * math.pi)
-    rayf = {k: scale * dipole_field(v, radar.dt, 3) for k, v in ray.items()}
-    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=rayf, sc=sc, sphere=sphere, fc=radar.ricker_fc, tx=tx, rx=rx,
-                pipe_air=pipe_air)
+    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=_ray_3d(ray, ST3_FINE.dx, radar.dt), sc=sc,
+                fc=radar.ricker_fc, tx=tx, rx=rx, pipe_air=pipe_air)
 
 
 def test_3d_surface_echo_absolute_amplitude(model3d):
@@ -456,15 +479,13 @@ def test_3d_lying_pipe_te_echo(model3d):
     _assert_target_3d(r)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "short metal pipe along the dipole (E along its axis, TM; 8 cm x 20 cm, ka ~ 2 in the soil): time (0.011 ns) "
-    "and correlation (0.993) agree, the echo is 1.58 dB weak (tolerance 1.5 dB). Not the interface (the same pipe "
-    "in free space: -1.7 dB), not facet sampling (converged to 0.07 dB), not the FDTD: the exact boundary-element "
-    "solution (test_bem_pipe_near_field_matches_fdtd) agrees with gprMax to 0.6 dB and is 1.0-1.3 dB above the ray "
-    "model. The ray model's finite-length TM response (PO along the axis times the infinite-cylinder series) "
-    "misses the near-field end/length response of a pipe shorter than ~2 wavelengths; see gprsar/fdtd/README.md"))
-def test_3d_lying_pipe_echo(model3d):
-    r = _target_3d(model3d, "pipe", LYING_DEPTH)
+def test_3d_lying_pipe_echo(pipe3d):
+    """The short pipe along the dipole (E along its axis, TM), 2 mm cells: within the tolerance.
+
+    The ray model is ~1 dB weak here (physical optics along the axis x the infinite-cylinder series misses the
+    near-field finite-length response; the BEM test below measures it in free space); see gprsar/fdtd/README.md.
+    """
+    r = _target_3d(pipe3d, "pipe", LYING_DEPTH)
     _assert_target_3d(r)
 
 
@@ -491,13 +512,13 @@ def test_bem_sphere_backscatter_matches_mie():
 BEM_FREQS = (1.0e9, 1.5e9, 2.0e9)
 
 
-def test_bem_pipe_near_field_matches_fdtd(model3d):
+def test_bem_pipe_near_field_matches_fdtd(pipe3d):
     """Exact (EFIE) echo of the short pipe in free space, dipole at TX, E at RX, against gprMax per frequency.
 
-    Shows that the FDTD reference is right for the pipe (stair-cased 4 mm cells) and measures the ray model's
-    deficit on the same quantity (printed, not asserted: the xfail above).
+    Shows that the FDTD reference (stair-cased 2 mm cells) is right for the pipe and measures the ray model's
+    deficit on the same quantity (printed, not asserted: the ray model is held to the FDTD in the soil above).
     """
-    d = model3d
+    d = pipe3d
     tg = d["pipe_air"].targets[0]
     r = tg.diameter / 2
     t, dt = d["t"], d["dt"]
@@ -508,12 +529,12 @@ def test_bem_pipe_near_field_matches_fdtd(model3d):
     h_ray = np.fft.rfft(d["rayf"]["pipe_air"], nfft) / src
     for f in BEM_FREQS:
         grid = pec_cylinder_grid(r, tg.length, min(C0 / f / 10, r / 3), (tg.x, tg.y, -tg.depth - r), tg.yaw_deg)
-        e = dipole_scattered_field(grid, f, d["tx"], d["rx"], dipole_length=ST3.dx)
+        e = dipole_scattered_field(grid, f, d["tx"], d["rx"], dipole_length=ST3_FINE.dx)
         i = int(round(f / fg[1]))
         db_f, ph_f = 20 * math.log10(abs(h_fdtd[i] / e)), math.degrees(np.angle(h_fdtd[i] / e))
         note(f"bem_pipe_air_{f / 1e9:.1f}GHz_fdtd_over_bem_db", db_f)
         note(f"bem_pipe_air_{f / 1e9:.1f}GHz_fdtd_over_bem_deg", ph_f)
         note(f"bem_pipe_air_{f / 1e9:.1f}GHz_ray_over_bem_db", 20 * math.log10(abs(h_ray[i] / e)))
         note(f"bem_pipe_air_{f / 1e9:.1f}GHz_ray_over_bem_deg", math.degrees(np.angle(h_ray[i] / e)))
-        assert abs(db_f) <= 1.0
-        assert abs(ph_f) <= 10.0
+        assert abs(db_f) <= 0.5
+        assert abs(ph_f) <= 5.0

@@ -9,7 +9,9 @@ import pytest
 
 from gprsar.fdtd.compare import (amplitude_ratio_db, dipole_field, envelope, hyperbola_misfit, pick_envelope_peak,
                                  polarity, resample, signed_peak, waveform_correlation, windowed, xcorr_delay)
-from gprsar.fdtd.gprmax_models import FdtdSettings, build_model, free_space, read_output, without_targets
+from gprsar.fdtd import gprmax_models
+from gprsar.fdtd.gprmax_models import (FdtdSettings, FdtdTrace, build_model, free_space, read_output, run_models,
+                                      without_targets)
 from gprsar.forward.waveforms import ricker_gprmax
 from gprsar.scene import Scene, SoilLayer, Surface, Target
 
@@ -170,3 +172,33 @@ def test_read_output_errors(tmp_path):
         read_output(p, "Ex")
     with pytest.raises(ValueError, match="receiver"):
         read_output(p, "Ez", rx=2)
+
+
+def test_run_models_runs_side_by_side_and_keeps_keys(monkeypatch):
+    """run_models: every model once, results by key, at most `workers` at a time; errors propagate."""
+    import threading
+    import time
+
+    active, peak, lock = [0], [0], threading.Lock()
+
+    def fake_run(model, timeout_s=300.0, keep_dir=None):
+        with lock:
+            active[0] += 1
+            peak[0] = max(peak[0], active[0])
+        deadline = time.monotonic() + 5.0  # the first two wait (bounded) until both are running
+        while model in ("0", "1") and peak[0] < 2 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        with lock:
+            active[0] -= 1
+        if model == "bad":
+            raise RuntimeError("gprMax failed (exit 1)")
+        return FdtdTrace(np.zeros(1), np.full(1, float(model)), 0.0)
+
+    monkeypatch.setattr(gprmax_models, "run_model", fake_run)
+    out = run_models({k: str(k) for k in range(5)}, workers=2)
+    assert list(out) == list(range(5)) and [float(v.trace[0]) for v in out.values()] == [0, 1, 2, 3, 4]
+    assert peak[0] == 2
+    with pytest.raises(RuntimeError, match="gprMax failed"):
+        run_models({"a": "7", "b": "bad"}, workers=2)
+    with pytest.raises(ValueError, match="workers"):
+        run_models({"a": "1"}, workers=0)

@@ -14,7 +14,8 @@ the layers continue into the PML (so they act as infinite half-spaces). Position
 The source is gprMax's Ricker (current of a Hertzian dipole, peak 1 A at sqrt(2)/fc after its start), so the
 radiated far field is -dI/dt / r in 3D and -D^(1/2) I / sqrt(r) in 2D (see compare.dipole_field).
 Runs go through `python -m gprMax` in a subprocess with OMP_NUM_THREADS=1 (`#omp_threads: 1`) in a temporary
-directory that is removed afterwards; `run_model` returns the receiver trace.
+directory that is removed afterwards; `run_model` returns the receiver trace, `run_models` runs several such
+single-threaded processes side by side (one per core: two on the 2-core CI machine).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -257,6 +259,17 @@ def run_model(model: FdtdModel, timeout_s: float = 300.0, keep_dir: str | Path |
         np.savez(hit, t=res.t, trace=res.trace, wall_s=res.wall_s)
         return res
     return _run_uncached(model, timeout_s, keep_dir)
+
+
+def run_models(models: dict[str, FdtdModel], timeout_s: float = 300.0, workers: int | None = None
+               ) -> dict[str, FdtdTrace]:
+    """Run several models, each single-threaded, `workers` at a time (default: min(2, CPU count)); traces by key."""
+    n = workers if workers is not None else min(2, os.cpu_count() or 1)
+    if n < 1:
+        raise ValueError(f"workers must be >= 1, got {n}")
+    with ThreadPoolExecutor(max_workers=n) as pool:
+        futures = {key: pool.submit(run_model, m, timeout_s) for key, m in models.items()}
+        return {key: fut.result() for key, fut in futures.items()}
 
 
 def _run_uncached(model: FdtdModel, timeout_s: float, keep_dir: str | Path | None) -> FdtdTrace:

@@ -27,9 +27,10 @@ Every target is turned into subsurface "items" (a `ScattererSet`) that the synth
   synthesize multiplies their PO echo per frequency by the exact/PO ratio of an infinitely long PEC cylinder
   (cylinder_series.py: eigenfunction series, creeping waves and the resonance region included), TM for the
   polarisation share cos^2(psi) along the axis and TE for sin^2(psi) across it; this replaces rho for them
-  (rho = 1 on their facets). Finite length (end effects) stays physical optics: for pipes shorter than ~2
-  wavelengths the echo along the polarisation (TM) is then 1.0-1.3 dB below the exact (BEM) and FDTD ones
-  (measured on an 8 cm x 20 cm pipe, gprsar/fdtd/README.md).
+  (rho = 1 on their facets). Finite length stays physical optics: for pipes shorter than ~2 wavelengths the
+  echo along the polarisation (TM) is then up to ~1.3 dB off (8 cm x 20 cm pipe: 1.0-1.3 dB below the exact
+  BEM solution in free space at 1-2 GHz, 1.2 dB below gprMax on 2 mm cells in soil; 40 cm long: -1.2 ... +0.4
+  dB; gprsar/fdtd/README.md).
 The Fresnel coefficient at the target is the normal-incidence value for all facets (an approximation).
 """
 
