@@ -30,6 +30,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Hashable, TypeVar
 
 import h5py
 import numpy as np
@@ -261,8 +262,11 @@ def run_model(model: FdtdModel, timeout_s: float = 300.0, keep_dir: str | Path |
     return _run_uncached(model, timeout_s, keep_dir)
 
 
-def run_models(models: dict[str, FdtdModel], timeout_s: float = 300.0, workers: int | None = None
-               ) -> dict[str, FdtdTrace]:
+K = TypeVar("K", bound=Hashable)
+
+
+def run_models(models: dict[K, FdtdModel], timeout_s: float = 300.0, workers: int | None = None
+               ) -> dict[K, FdtdTrace]:
     """Run several models, each single-threaded, `workers` at a time (default: min(2, CPU count)); traces by key."""
     n = workers if workers is not None else min(2, os.cpu_count() or 1)
     if n < 1:
