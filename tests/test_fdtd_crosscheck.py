@@ -329,59 +329,58 @@ ST3_FINE = replace(ST3, dx=0.002)
 LYING_DIAMETER, LYING_LENGTH, LYING_DEPTH = 0.08, 0.20, 0.06  # short metal pipe along x in the 3D model [m]
 
 
-def _ray_3d(traces: dict, dx: float, dt: float) -> dict:
-    """Ray traces (1/m) as the 3D Hertzian dipole's field: E = -mu0 dx / (4 pi) dI/dt / r, absolute (V/m)."""
-    return {k: MU0 * dx / (4 * math.pi) * dipole_field(v, dt, 3) for k, v in traces.items()}
+def _echoes_3d(sc, radar, targets: dict, settings: FdtdSettings, timeout_s: float) -> dict:
+    """3D gprMax and ray echoes of `targets` {key: scene} over the half-space of `sc`, at the common geometry.
+
+    Runs free space, the target-free half-space and every target scene (two at a time); the surface echo is
+    half-space minus free space, a target's echo its run minus the reference run of its own target-free scene
+    (the half-space, or free space for a target in air), on both sides. Ray traces (1/m) are also given as the
+    3D Hertzian dipole's field, E = -mu0 dx / (4 pi) dI/dt / r (V/m, absolute): `rayf`.
+    """
+    tx0, rx0 = np.array([0.0, -SEP / 2, H3]), np.array([0.0, SEP / 2, H3])
+    refs = {"free": free_space(sc), "halfspace": without_targets(sc)}
+    background = {}
+    for key, s in targets.items():
+        matches = [r for r, ref in refs.items() if ref == without_targets(s)]
+        if not matches:
+            raise ValueError(f"target scene {key!r} has no reference run (its soil differs from the half-space's)")
+        background[key] = matches[0]
+    models = {key: build_model(s, tx0, rx0, EXT3, settings, title=str(key)) for key, s in {**refs, **targets}.items()}
+    runs = run_models(models, timeout_s=timeout_s)
+    tx, rx = models["free"].tx_enu, models["free"].rx_enu
+    t = radar.t0 + radar.dt * np.arange(radar.n_samples)
+    fd = {"surface": resample(runs["free"].t, runs["halfspace"].trace - runs["free"].trace, t)}
+    fd.update({k: resample(runs["free"].t, runs[k].trace - runs[bg].trace, t) for k, bg in background.items()})
+    ref_ray = {k: ray_trace(ref, radar, tx, rx)[1] for k, ref in refs.items()}
+    ray = {"surface": ref_ray["halfspace"]}  # no coupling: the ray model's half-space trace is its surface echo
+    ray.update({k: ray_trace(targets[k], radar, tx, rx)[1] - ref_ray[bg] for k, bg in background.items()})
+    rayf = {k: MU0 * settings.dx / (4 * math.pi) * dipole_field(v, radar.dt, 3) for k, v in ray.items()}
+    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=rayf, sc=sc, fc=radar.ricker_fc, tx=tx, rx=rx,
+                wall_s=sum(r.wall_s for r in runs.values()))
 
 
 @pytest.fixture(scope="module")
 def model3d():
-    """3D gprMax echoes (surface: half-space minus free space; targets: target run minus half-space), ray traces."""
+    """3D echoes on 4 mm cells: surface, small disk, sphere, the short pipe across the dipole (TE)."""
     sc, radar = scene_file("fdtd_3d_disk")
-    tx0, rx0 = np.array([0.0, -SEP / 2, H3]), np.array([0.0, SEP / 2, H3])
     sphere, _ = scene_file("fdtd_3d_sphere")
     pipe_te = replace(sc, targets=(Target("pipe", "cylinder", 0.0, 0.0, LYING_DEPTH, diameter=LYING_DIAMETER,
                                           length=LYING_LENGTH, yaw_deg=90.0),))  # across the dipole: TE
-    models = {key: build_model(s, tx0, rx0, EXT3, ST3, title=key)
-              for key, s in (("free", free_space(sc)), ("halfspace", without_targets(sc)), ("disk", sc),
-                             ("sphere", sphere), ("pipe_te", pipe_te))}
-    runs = run_models(models, timeout_s=400)
-    tx, rx = models["free"].tx_enu, models["free"].rx_enu
-    note("runtime_3d_s", sum(r.wall_s for r in runs.values()))
-    t = radar.t0 + radar.dt * np.arange(radar.n_samples)
-    fd = {"surface": resample(runs["free"].t, runs["halfspace"].trace - runs["free"].trace, t)}
-    fd.update({k: resample(runs["free"].t, runs[k].trace - runs["halfspace"].trace, t)
-               for k in ("disk", "sphere", "pipe_te")})
-    hs = ray_trace(without_targets(sc), radar, tx, rx)[1]
-    ray = {"surface": hs, "disk": ray_trace(sc, radar, tx, rx)[1] - hs,
-           "sphere": ray_trace(sphere, radar, tx, rx)[1] - hs, "pipe_te": ray_trace(pipe_te, radar, tx, rx)[1] - hs}
-    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=_ray_3d(ray, ST3.dx, radar.dt), sc=sc, sphere=sphere,
-                fc=radar.ricker_fc, tx=tx, rx=rx)
+    d = _echoes_3d(sc, radar, {"disk": sc, "sphere": sphere, "pipe_te": pipe_te}, ST3, timeout_s=400)
+    note("runtime_3d_s", d["wall_s"])
+    return dict(d, sphere=sphere)
 
 
 @pytest.fixture(scope="module")
 def pipe3d():
     """The short pipe along the dipole (TM) on 2 mm cells: in the soil and in free space, with their backgrounds."""
     sc, radar = scene_file("fdtd_3d_disk")
-    tx0, rx0 = np.array([0.0, -SEP / 2, H3]), np.array([0.0, SEP / 2, H3])
     pipe = replace(sc, targets=(Target("pipe", "cylinder", 0.0, 0.0, LYING_DEPTH, diameter=LYING_DIAMETER,
                                        length=LYING_LENGTH),))
     pipe_air = replace(pipe, layers=(SoilLayer(eps_r=1.0, sigma=0.0),))  # the same pipe in free space
-    models = {key: build_model(s, tx0, rx0, EXT3, ST3_FINE, title=key)
-              for key, s in (("free", free_space(sc)), ("halfspace", without_targets(sc)), ("pipe", pipe),
-                             ("pipe_air", pipe_air))}
-    runs = run_models(models, timeout_s=900)
-    tx, rx = models["free"].tx_enu, models["free"].rx_enu
-    note("runtime_3d_pipe_2mm_s", sum(r.wall_s for r in runs.values()))
-    t = radar.t0 + radar.dt * np.arange(radar.n_samples)
-    fd = {"surface": resample(runs["free"].t, runs["halfspace"].trace - runs["free"].trace, t),
-          "pipe": resample(runs["free"].t, runs["pipe"].trace - runs["halfspace"].trace, t),
-          "pipe_air": resample(runs["free"].t, runs["pipe_air"].trace - runs["free"].trace, t)}
-    hs = ray_trace(without_targets(sc), radar, tx, rx)[1]
-    ray = {"surface": hs, "pipe": ray_trace(pipe, radar, tx, rx)[1] - hs,
-           "pipe_air": ray_trace(pipe_air, radar, tx, rx)[1] - ray_trace(without_targets(pipe_air), radar, tx, rx)[1]}
-    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=_ray_3d(ray, ST3_FINE.dx, radar.dt), sc=sc,
-                fc=radar.ricker_fc, tx=tx, rx=rx, pipe_air=pipe_air)
+    d = _echoes_3d(sc, radar, {"pipe": pipe, "pipe_air": pipe_air}, ST3_FINE, timeout_s=900)
+    note("runtime_3d_pipe_2mm_s", d["wall_s"])
+    return dict(d, pipe_air=pipe_air)
 
 
 def test_3d_surface_echo_absolute_amplitude(model3d):
