@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.scene import Target
 from scenarios.report_md import method_name, pscr_methods
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.scene import Target
 
 TIME = "time"

@@ -22,7 +22,7 @@ import h5py
 import numpy as np
 from rich.console import Console
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.io import flags as F
 from gprsar.io.dataset import DatasetWriter
 from gprsar.radar.array_presets import ArrayGeometry, array_preset

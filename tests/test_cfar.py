@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.detect.cfar import cfar_alpha, cfar_detect, cfar_statistic
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.detect.clustering import cluster_detections
 
 

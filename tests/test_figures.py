@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image as PILImage
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.detect.detection import Detection
 from gprsar.scene import Target
 from scenarios import figures as F

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.metrics.pscr import pscr_db, pscr_details
 from gprsar.scene import Target
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.scene import Target
 from scenarios.rerun_recording import RerunRecorder, target_box
 

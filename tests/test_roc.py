@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.metrics.roc import roc_curve
 from gprsar.scene import Target
 

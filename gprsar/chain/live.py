@@ -22,7 +22,7 @@ import time
 import numpy as np
 from scipy import sparse
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.chain.interpolation import delaunay_weights
 from gprsar.chain.pipeline import (ChainConfig, ChainResult, GroupGrid, channel_partials, combine_groups, image_grid,
                                    migrate, prepare_scans)

@@ -38,7 +38,7 @@ from gprsar.chain.early_preprocessing import band_limit, mseq_impulse_response, 
 from gprsar.chain.height_correction import (compare_heights, corrected_heights, estimate_height,
                                             smoothed_correction)
 from gprsar.chain.height_shift import shift_to_height
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.chain.interpolation import delaunay_weights
 from gprsar.chain.phase_shift_migration import bistatic_to_monostatic, psm_image
 from gprsar.chain.subsampling import sampling_interval, select_scans, track_keys

@@ -25,7 +25,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.chain.pipeline import ChainConfig, run_chain
 from gprsar.io.records import ScanRecords
 from gprsar.scene import Scene, Target

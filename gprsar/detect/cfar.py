@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import uniform_filter
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 
 
 def cfar_alpha(pfa: float | np.ndarray, n_train: np.ndarray | int) -> np.ndarray:

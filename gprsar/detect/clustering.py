@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.detect.detection import Detection
 
 

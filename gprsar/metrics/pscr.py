@@ -16,7 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.scene import Target
 
 ZMode = Literal["peak", "depth"]

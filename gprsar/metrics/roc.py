@@ -6,7 +6,7 @@ from typing import Sequence
 
 import numpy as np
 
-from gprsar.chain.image import Image3D
+from gprsar.image import Image3D
 from gprsar.detect.cfar import cfar_alpha, cfar_statistic
 from gprsar.detect.clustering import cluster_detections
 from gprsar.metrics.matching import match_detections

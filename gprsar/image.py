@@ -1,4 +1,4 @@
-"""The 3D GPR-SAR image on a regular local-ENU grid."""
+"""The 3D GPR-SAR image on a regular local-ENU grid: the type the chain produces and detection and metrics read."""
 
 from __future__ import annotations
 
