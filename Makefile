@@ -41,10 +41,11 @@ scenario: $(STAMP) ## run a scenario end to end: NAME=landmines|ied|initial or F
 validate: $(STAMP) ## check a scenario file: FILE=x.toml or NAME=landmines [SCHEME= SEED= WIND= ...]
 	$(PY) -m scenarios.cli validate $(SCENARIO_ARG) $(OVERRIDES)
 
-process: $(STAMP) ## process a dataset: DATASET=x.h5 OUT=dir [METHOD=psm|masked-sar|both] [COREG=1] [DXY=0.05] [EPS_R=4] [TRUTH=lane.toml]
-	@test -n "$(DATASET)" -a -n "$(OUT)" || { echo "usage: make process DATASET=path.h5 OUT=dir [METHOD=] [COREG=1] [DXY=] [EPS_R=] [TRUTH=]"; exit 2; }
-	$(PY) -m gprsar.chain.run_process --dataset $(DATASET) --out $(OUT) $(if $(METHOD),--method $(METHOD)) \
-		$(if $(filter 1 yes true,$(COREG)),--coreg) $(if $(DXY),--dxy $(DXY)) $(if $(EPS_R),--eps-r $(EPS_R)) \
+process: $(STAMP) ## process a dataset: DATASET=x.h5 OUT=dir [CONFIG=run/image.h5] [METHOD=psm|masked-sar|both] [COREG=0|1] [DXY=0.05] [EPS_R=4] [TRUTH=lane.toml]
+	@test -n "$(DATASET)" -a -n "$(OUT)" || { echo "usage: make process DATASET=path.h5 OUT=dir [CONFIG=] [METHOD=] [COREG=0|1] [DXY=] [EPS_R=] [TRUTH=]"; exit 2; }
+	$(PY) -m scenarios.process --dataset $(DATASET) --out $(OUT) $(if $(CONFIG),--config $(CONFIG)) \
+		$(if $(METHOD),--method $(METHOD)) $(if $(filter 1 yes true,$(COREG)),--coreg) \
+		$(if $(filter 0 no false,$(COREG)),--no-coreg) $(if $(DXY),--dxy $(DXY)) $(if $(EPS_R),--eps-r $(EPS_R)) \
 		$(if $(TRUTH),--truth $(TRUTH))
 
 plan: $(STAMP) ## plan a survey: [SCHEME=U-20] [AREA=4.5x12] [ARRAY=array-3x4] -> runs/plan/ (.plan + MAVLink items)

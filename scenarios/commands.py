@@ -59,8 +59,8 @@ def _passthrough(module: str, prog_help: str):
 
 
 for _name, _module, _help in (
-    ("process", "gprsar.chain.run_process",
-     "process a dataset.h5 (any source) into image.h5, detections.json, cuts and metrics"),
+    ("process", "scenarios.process",
+     "process a dataset.h5 (any source) into image.h5, detections.json, metrics and figures"),
     ("plan", "sim.plan.__main__", "plan a U-dx / 3X-dx survey; export a QGroundControl .plan and MAVLink items"),
     ("coverage", "sim.coverage", "samples-per-cell coverage of a planned scheme or of a flown dataset"),
     ("realism", "sim.flight.realism_vs_wind", "flown-path realism of the U-20 mission from calm to severe wind"),

@@ -8,6 +8,8 @@ key shows up here and nowhere else.
 from __future__ import annotations
 
 from gprsar.chain.pipeline import ChainConfig
+from gprsar.detect.detection import DetectionConfig
+from gprsar.metrics.scoring import ScoringConfig
 from scenarios.model import Scenario
 from sim.plan.battery import BatterySpec
 from sim.sense.imu import ImuConfig
@@ -71,3 +73,15 @@ def chain_config(s: Scenario, *, method: str | None = None) -> dict:
               interp_max_gap=p.interp_max_gap, area=s.area.bounds, band=(s.radar.f_min, s.radar.f_max))
     ChainConfig(**kw)  # validate here, so a bad combination fails before the flight is flown
     return kw
+
+
+def detection_config(s: Scenario) -> DetectionConfig:
+    """DetectionConfig of the [scoring] CFAR keys (operating point, smallest cluster)."""
+    sc = s.scoring
+    return DetectionConfig(cfar_pfa=sc.cfar_pfa, cfar_guard=sc.cfar_guard, cfar_train=sc.cfar_train,
+                           cfar_min_voxels=sc.cfar_min_voxels)
+
+
+def scoring_config(s: Scenario) -> ScoringConfig:
+    """ScoringConfig of the [scoring] matching and PSCR keys."""
+    return ScoringConfig(match_tolerance=s.scoring.match_tolerance, clutter_region=s.scoring.clutter_region)

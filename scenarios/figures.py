@@ -267,6 +267,39 @@ def plot_planned_vs_flown(plan, flown_xy: np.ndarray, area: Sequence[float], pat
     return _save(fig, path)
 
 
+def plot_flight_profile(log, plan, path: str | Path, *, title: str | None = None) -> Path:
+    """PNG of the flown height above ground [m] and the along-track tilt [deg] / cross-track error [cm] vs time."""
+    from sim.flight.realism import along_track_tilt
+
+    t = np.asarray(log.t, dtype=np.float64)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"the flight log needs at least two samples, got {t.size}")
+    on = np.asarray(log.on_sweep, dtype=bool)
+    fig = Figure(figsize=(11.0, 4.2), layout="constrained")
+    ax_h, ax_t = fig.subplots(1, 2)
+    h_on = np.where(on, log.height_agl_true, np.nan)
+    ax_h.plot(t, log.height_agl_true, color="0.7", lw=0.6, label="true AGL (all)")
+    ax_h.plot(t, h_on, color="tab:red", lw=0.8, label=f"true AGL on sweeps (std {np.nanstd(h_on) * 100:.1f} cm)")
+    ax_h.plot(t, log.est_height_agl, color="tab:blue", lw=0.5, ls=":", label="estimated AGL")
+    ax_h.axhline(plan.height_agl, color="k", lw=0.8, ls="--", label=f"planned {plan.height_agl:g} m")
+    ax_h.set_xlabel("t [s]")
+    ax_h.set_ylabel("height above ground [m]")
+    ax_h.legend(fontsize=7)
+    tilt = np.degrees(along_track_tilt(log))
+    for d, c, lab in ((1, "tab:orange", "forward"), (-1, "tab:purple", "backward")):
+        m = on & (np.asarray(log.direction) == d)
+        mean = float(np.mean(tilt[m])) if m.any() else float("nan")
+        ax_t.plot(t[m], tilt[m], ".", ms=1.0, color=c, label=f"{lab} (mean {mean:.2f} deg)")
+    ax_c = ax_t.twinx()
+    ax_c.plot(t, log.cross_track_error() * 100.0, color="0.4", lw=0.5)
+    ax_c.set_ylabel("cross-track error [cm]", color="0.4")
+    ax_t.set_xlabel("t [s]")
+    ax_t.set_ylabel("along-track tilt towards +y [deg]")
+    ax_t.legend(fontsize=7, loc="upper left")
+    fig.suptitle(title or f"{plan.scheme}: flown height and attitude", fontsize=10)
+    return _save(fig, path)
+
+
 def plot_samples_per_cell(counts: np.ndarray, area: Sequence[float], cell_across: float, cell_along: float,
                           path: str | Path, title: str = "samples per cell") -> Path:
     """PNG of the samples-per-cell map [n_across, n_along] and the sampled cells (seed 001 Fig. 15 c-f)."""
@@ -527,6 +560,17 @@ def plot_detections(detections: Sequence, targets: Sequence[Target], area: Seque
     _set_xy_axes(ax)
     ax.set_title(title or "CFAR detections over the truth\n(marker size ~ score)", fontsize=10)
     return _save(fig, path)
+
+
+def plot_image_products(image: Image3D, targets: Sequence[Target], detections: Sequence, area: Sequence[float],
+                        fig_dir: str | Path, matched: Sequence[bool] | None = None) -> dict[str, Path]:
+    """The image's figures of a run or a `process` call: horizontal cuts, a vertical cut, detections (PNG)."""
+    fig_dir = Path(fig_dir)
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    return {"horizontal_cuts": plot_horizontal_cuts(image, targets, fig_dir / "horizontal_cuts.png", area=area),
+            "vertical_cut": plot_vertical_cut(image, targets, fig_dir / "vertical_cut.png"),
+            "detections": plot_detections(detections, targets, area, fig_dir / "detections.png", image=image,
+                                          matched=matched)}
 
 
 # ----------------------------------------------------------------------------------------------------------------

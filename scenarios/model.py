@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from gprsar.chain.pipeline import Method
 from gprsar.radar.config import RadarConfig
 from gprsar.scene import Scene
 
@@ -18,7 +19,6 @@ WIND_REFERENCE_HEIGHT = 6.1  # height of the mean wind speed, 20 ft as in MIL-F-
 
 SchemeKind = Literal["U", "3X"]
 Turbulence = Literal["none", "light", "moderate", "severe"]
-Method = Literal["psm", "masked-sar", "both"]
 FixState = Literal["float", "none"]
 
 

@@ -20,6 +20,7 @@ FigureSet = Mapping[str, "Path | str | Sequence[Path | str]"]
 # (figure key, section heading, caption) in report order; other keys follow under "Other figures"
 FIGURE_SECTIONS: tuple[tuple[str, str, str], ...] = (
     ("planned_vs_flown", "Planned vs flown path", "Planned sweeps, flown path and measurement positions"),
+    ("flight_profile", "Flown height and attitude", "Height above ground, along-track tilt and cross-track error"),
     ("samples_per_cell", "Samples per cell", "Samples per cell and sampled cells over the investigation area"),
     ("horizontal_cuts", "Horizontal cuts", "Horizontal cuts at the target depths with the truth outlines"),
     ("vertical_cut", "Vertical cut", "Vertical section through the image with the truth outlines"),

@@ -1,7 +1,7 @@
 """One end-to-end run: plan -> fly -> trigger -> synthesize -> record -> process -> detect -> score -> report.
 
 `run_scenario` is what `make scenario NAME=landmines` and `gprtwin scenario` call. The processing half is the
-same call a user makes on any recording (`gprsar.chain.run_process.process_dataset` on `dataset.h5`), so a
+same call a user makes on any recording (`gprsar.process_dataset.process_dataset` on `dataset.h5`), so a
 simulated run is scored exactly like a bench or field recording. Every number in the report comes from the
 files this run wrote.
 """
@@ -22,9 +22,10 @@ import h5py
 import numpy as np
 from rich.console import Console
 
-from gprsar.image import Image3D
 from gprsar.io import flags as F
 from gprsar.io.dataset import DatasetWriter
+from gprsar.io.image import read_image
+from gprsar.io.json_values import json_safe
 from gprsar.radar.array_presets import ArrayGeometry, array_preset
 from scenarios import component_configs as cc
 from scenarios.model import Scenario
@@ -51,22 +52,6 @@ def _versions() -> dict[str, str]:
     except (OSError, subprocess.SubprocessError):
         pass
     return out
-
-
-def _finite_or_none(v: Any) -> Any:
-    """JSON-safe number: NaN / inf become None."""
-    if v is None:
-        return None
-    v = float(v)
-    return v if np.isfinite(v) else None
-
-
-def read_image_h5(path: Path, dataset: str = "magnitude") -> Image3D:
-    """The Image3D stored by `process_dataset` in image.h5 (axes x, y, z [m], |reflectivity|)."""
-    with h5py.File(path, "r") as f:
-        mask = f["mask"][...].astype(bool) if "mask" in f else None
-        return Image3D(x=f["x"][...], y=f["y"][...], z=f["z"][...], data=f[dataset][...], mask=mask,
-                       meta=dict(f.attrs))
 
 
 def survey_plan(s: Scenario, geometry: ArrayGeometry, mass_kg: float) -> SurveyPlan:
@@ -160,26 +145,22 @@ def _target_rows(s: Scenario, metrics: dict[str, Any] | None) -> list[dict[str, 
     pscr = (metrics or {}).get("pscr_db", {})
     match = (metrics or {}).get("match", {})
     for k, t in enumerate(s.scene.targets):
-        p = {"psm": _finite_or_none(pscr["psm"].get(t.id)) if "psm" in pscr else None}
+        p = {"psm": json_safe(pscr["psm"].get(t.id)) if "psm" in pscr else None}
         if "masked-sar" in pscr:
-            p["masked_sar"] = _finite_or_none(pscr["masked-sar"].get(t.id))
+            p["masked_sar"] = json_safe(pscr["masked-sar"].get(t.id))
         detected = bool(match["matched"][k]) if "matched" in match else False
         err = match["position_error_m"][k] if "position_error_m" in match else None
         rows.append({"id": t.id, "label": t.label, "depth_m": t.depth, "material": t.material,
-                     "pscr_db": p, "detected": detected, "position_error_m": _finite_or_none(err)})
+                     "pscr_db": p, "detected": detected, "position_error_m": json_safe(err)})
     return rows
 
 
 def process_scenario_dataset(s: Scenario, dataset: Path, out: Path, *, method: str | None = None) -> dict[str, Any]:
     """`process_dataset` on a scenario's dataset with its [processing] and [scoring] settings; the summary dict."""
-    from gprsar.chain.run_process import process_dataset
+    from gprsar.process_dataset import process_dataset
 
-    kw = cc.chain_config(s, method=method)
-    sc = s.scoring
-    return process_dataset(dataset, out, method=kw.pop("method"), coreg=kw.pop("coreg"), dxy=kw.pop("dxy"),
-                           eps_r=kw.pop("eps_r"), cfar_pfa=sc.cfar_pfa, cfar_guard=sc.cfar_guard,
-                           cfar_train=sc.cfar_train, cfar_min_voxels=sc.cfar_min_voxels,
-                           match_tolerance=sc.match_tolerance, clutter_region=sc.clutter_region, **kw)
+    return process_dataset(dataset, out, chain=cc.chain_config(s, method=method), detection=cc.detection_config(s),
+                           scoring=cc.scoring_config(s))
 
 
 def run_scenario(s: Scenario, out: str | Path, *, method: str | None = None, show: bool = True) -> dict[str, Any]:
@@ -221,8 +202,8 @@ def run_scenario(s: Scenario, out: str | Path, *, method: str | None = None, sho
         "radar": {"a_scans": int(tl.n), "samples_per_scan": s.radar.n_samples,
                   "flagged_position": int(np.count_nonzero(F.position_quality(tl.flags) != F.POS_RTK_FIXED))},
         "targets": _target_rows(s, metrics),
-        "detection": {"pd": _finite_or_none(match.get("pd")), "false_alarms": int(match.get("false_alarms", 0)),
-                      "false_alarms_per_m2": _finite_or_none(match.get("false_alarms_per_m2", 0.0)),
+        "detection": {"pd": json_safe(match.get("pd")), "false_alarms": int(match.get("false_alarms", 0)),
+                      "false_alarms_per_m2": json_safe(match.get("false_alarms_per_m2", 0.0)),
                       "detections": int(summary.get("n_detections", 0))},
         "processing": {"counts": summary.get("counts", {}), "chain_timing_s": summary.get("timings_s", {}),
                        "notes": summary.get("notes", [])},
@@ -248,7 +229,7 @@ def load_products(run: RunDir) -> SimpleNamespace:
     from gprsar.io.dataset import read_dataset
 
     return SimpleNamespace(rec=read_dataset(run.dataset_h5, with_truth=False, with_raw=False),
-                           img=read_image_h5(run.image_h5),
+                           img=read_image(run.image_h5),
                            dets=json.loads((run.path / "detections.json").read_text()))
 
 
@@ -265,17 +246,14 @@ def write_figures(s: Scenario, run: RunDir, flown: dict[str, Any], products: Sim
     cmp_xy = 0.5 * (rec.tx_pos[:, :2] + rec.rx_pos[:, :2])
     figs["planned_vs_flown"] = fg.plot_planned_vs_flown(plan, log.pos_enu[:, :2], area, run.figure("path.png"),
                                                         measured_xy=cmp_xy[::max(1, len(cmp_xy) // 4000)])
+    figs["flight_profile"] = fg.plot_flight_profile(log, plan, run.figure("flight_profile.png"))
     figs["samples_per_cell"] = fg.plot_samples_per_cell(counts, area, cells[1], cells[0],
                                                         run.figure("samples_per_cell.png"))
-    figs["horizontal_cuts"] = fg.plot_horizontal_cuts(img, s.scene.targets, run.figure("horizontal_cuts.png"),
-                                                      area=area)
-    figs["vertical_cut"] = fg.plot_vertical_cut(img, s.scene.targets, run.figure("vertical_cut.png"))
     dets = [SimpleNamespace(**d) for d in products.dets]
     matched = None
     if metrics and "match" in metrics:  # a duplicate (second detection on a found target) is no false alarm
         matched = [st in ("match", "duplicate") for st in metrics["match"]["detection_status"]]
-    figs["detections"] = fg.plot_detections(dets, s.scene.targets, area, run.figure("detections.png"), image=img,
-                                            matched=matched)
+    figs.update(fg.plot_image_products(img, s.scene.targets, dets, area, run.figures, matched=matched))
     figs["pscr_bars"] = fg.plot_pscr_bars(report_targets, run.figure("pscr.png"))
     along = cmp_xy[:, 1]
     if rec.sweep is not None:

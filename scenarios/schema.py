@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, get_args
 
 from gprsar.config.scene_schema import (
     AREA,
@@ -23,6 +23,7 @@ from gprsar.config.scene_schema import (
     build_scene,
     check_scene_sections,
 )
+from gprsar.chain.pipeline import ChainConfig, Method
 from gprsar.config.validator import (
     ConfigError,
     Field,
@@ -36,6 +37,8 @@ from gprsar.config.validator import (
     spec_markdown,
     valid,
 )
+from gprsar.detect.detection import DetectionConfig
+from gprsar.metrics.scoring import ScoringConfig
 from gprsar.scene import C0
 from scenarios.model import (
     Area,
@@ -57,6 +60,8 @@ SCHEME_RE = r"(U|3X)-(\d+(?:\.\d+)?)"
 DEFAULT_SCHEME = {"array-3x4": "U-20", "single-1x2": "U-5"}  # seed 001 (U-20 flown), seed 000 (5 cm sweeps)
 DEFAULT_SPEED = {"array-3x4": 0.5, "single-1x2": 0.75}  # [m/s]; seed 000 flew 0.75 m/s
 DEFAULT_MASK_ACROSS = {"array-3x4": 1.0, "single-1x2": 2.0}  # [m] seed 001 mask 2 m x 1 m, seed 000 2 m x 2 m
+
+_CHAIN, _DETECT, _SCORE = ChainConfig(), DetectionConfig(), ScoringConfig()  # the one source of the defaults
 
 SEED = Field("seed", "int", "seed of every random draw of the run (wind, sensors, clutter, noise)", default=0,
              ge=0)
@@ -172,41 +177,44 @@ SENSORS = Table("sensors", (RTK, RANGEFINDER, IMU), doc="Navigation sensors.")
 
 PROCESSING = Table("processing", (
     Field("method", "str", "imaging algorithm: Phase Shift Migration, masked-SAR backprojection, or both",
-          default="psm", choices=("psm", "masked-sar", "both")),
-    Field("dxy", "float", "horizontal voxel size", "m", default=0.05, gt=0.0, le=1.0),
-    Field("dz", "float", "vertical voxel size", "m", default=0.01, gt=0.0, le=0.5),
-    Field("z_min", "float", "deepest image slice (below the surface is negative)", "m", default=-0.4, ge=-5.0,
-          le=1.0),
-    Field("z_max", "float", "highest image slice", "m", default=0.0, ge=-5.0, le=1.0),
+          default=_CHAIN.method, choices=get_args(Method)),
+    Field("dxy", "float", "horizontal voxel size", "m", default=_CHAIN.dxy, gt=0.0, le=1.0),
+    Field("dz", "float", "vertical voxel size", "m", default=_CHAIN.dz, gt=0.0, le=0.5),
+    Field("z_min", "float", "deepest image slice (below the surface is negative)", "m", default=_CHAIN.z_min,
+          ge=-5.0, le=1.0),
+    Field("z_max", "float", "highest image slice", "m", default=_CHAIN.z_max, ge=-5.0, le=1.0),
     Field("eps_r", "float", "soil permittivity used for focusing", default=None,
           default_doc="top soil layer's eps_r", ge=1.0, le=81.0),
-    Field("coreg", "bool", "co-register the measurement positions of the channels", default=True),
-    Field("equalize", "bool", "equalise the channels' amplitudes before combining them", default=True),
+    Field("coreg", "bool", "co-register the measurement positions of the channels", default=_CHAIN.coreg),
+    Field("equalize", "bool", "equalise the channels' amplitudes before combining them", default=_CHAIN.equalize),
     Field("svd_components", "int", "leading singular components removed by the SVD clutter filter (0 = off); "
           "3 because over rough ground the height-shifted surface echo jitters in amplitude and delay, which "
-          "spans the pulse and its derivative", default=3, ge=0, le=50),
+          "spans the pulse and its derivative", default=_CHAIN.svd_components, ge=0, le=50),
     Field("svd_distance", "float", "along-track length of the blocks of the distance-based SVD filter", "m",
-          default=1.0, gt=0.0, le=100.0),
-    Field("mask_along", "float", "masked-SAR mask (integration length) along-track", "m", default=2.0, gt=0.0,
-          le=20.0),
+          default=_CHAIN.svd_distance, gt=0.0, le=100.0),
+    Field("mask_along", "float", "masked-SAR mask (integration length) along-track", "m",
+          default=_CHAIN.mask_along, gt=0.0, le=20.0),
     Field("mask_across", "float", "masked-SAR mask across-track", "m", default=None,
           default_doc="`1.0` (array-3x4, seed 001), `2.0` (single-1x2, seed 000)", gt=0.0, le=20.0),
     Field("subsample_spacing", "float", "keep measurements no closer than this along the path", "m",
-          default=0.02, ge=0.0, le=1.0),
+          default=_CHAIN.subsample_spacing, gt=0.0, le=1.0),
     Field("interp_max_gap", "float", "Delaunay triangles with an edge longer than this are left empty", "m",
-          default=0.3, gt=0.0, le=10.0),
+          default=_CHAIN.interp_max_gap, gt=0.0, le=10.0),
 ), doc="The imaging chain.")
 
 SCORING = Table("scoring", (
-    Field("cfar_pfa", "float", "CFAR probability of false alarm per cell", default=1.0e-4, gt=0.0, lt=1.0),
-    Field("cfar_guard", "int", "CFAR guard cells on each side", "cells", default=2, ge=0, le=100),
-    Field("cfar_train", "int", "CFAR training cells on each side", "cells", default=8, ge=1, le=200),
-    Field("cfar_min_voxels", "int", "smallest cluster of CFAR hits kept as a detection", "voxels", default=4,
-          ge=1, le=100000),
+    Field("cfar_pfa", "float", "CFAR probability of false alarm per cell", default=_DETECT.cfar_pfa, gt=0.0,
+          lt=1.0),
+    Field("cfar_guard", "int", "CFAR guard cells on each side", "cells", default=_DETECT.cfar_guard, ge=0,
+          le=100),
+    Field("cfar_train", "int", "CFAR training cells on each side", "cells", default=_DETECT.cfar_train, ge=1,
+          le=200),
+    Field("cfar_min_voxels", "int", "smallest cluster of CFAR hits kept as a detection", "voxels",
+          default=_DETECT.cfar_min_voxels, ge=1, le=100000),
     Field("match_tolerance", "float", "a detection this close to a target's footprint matches it", "m",
-          default=0.15, ge=0.0, le=5.0),
+          default=_SCORE.match_tolerance, ge=0.0, le=5.0),
     Field("clutter_region", "float", "side of the square clutter region centred on each target (PSCR)", "m",
-          default=1.0, gt=0.0, le=20.0),
+          default=_SCORE.clutter_region, gt=0.0, le=20.0),
 ), doc="Detection and PSCR scoring.")
 
 SCENARIO = Table("", (NAME, DESCRIPTION, SEED, AREA_REQUIRED) + SCENE_SECTIONS

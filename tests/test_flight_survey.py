@@ -7,8 +7,8 @@ import pytest
 
 from gprsar.radar.array_presets import array_preset
 from gprsar.scene import Terrain
+from scenarios.figures import plot_flight_profile
 from sim.flight.flight_log import FlightLog
-from sim.flight.plot_path import plot_path
 from sim.flight.realism import flight_realism
 from sim.flight.simulate import fly_survey
 from sim.plan.survey_plan import SurveyPlan, Sweep
@@ -78,8 +78,8 @@ def test_log_save_load_and_plot(log_moderate, tmp_path):
     back = FlightLog.load(p)
     assert np.array_equal(back.pos_enu, log_moderate.pos_enu) and back.meta["seed"] == 0
     assert back.planned_height_agl == log_moderate.planned_height_agl
-    png = plot_path(log_moderate, PLAN, tmp_path / "path.png")
-    assert png.stat().st_size > 10_000
+    png = plot_flight_profile(log_moderate, PLAN, tmp_path / "profile.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     rtk_dt = np.diff(log_moderate.rtk_t_meas)
     assert np.allclose(rtk_dt, 1.0 / RtkConfig().rate_hz, atol=1e-9)
     assert np.allclose(log_moderate.rtk_t_avail - log_moderate.rtk_t_meas, RtkConfig().latency_s)

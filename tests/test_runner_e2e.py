@@ -14,7 +14,9 @@ import pytest
 
 from gprsar.io.dataset import read_dataset
 from scenarios.report_schema import validate_report
-from scenarios.runner import read_image_h5, run_scenario
+from gprsar.io.image import read_image
+from scenarios.process import main as process_main
+from scenarios.runner import run_scenario
 from scenarios.schema import load_scenario
 
 TINY = Path(__file__).parent / "data" / "scenarios" / "tiny.toml"
@@ -46,7 +48,7 @@ def test_run_writes_every_output_file(tiny_run):
                  "metrics.json", "flight_log.npz", "trigger_timeline.npz"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     figs = out / "figures"
-    for name in ("path.png", "samples_per_cell.png", "horizontal_cuts.png", "vertical_cut.png", "detections.png",
+    for name in ("path.png", "flight_profile.png", "samples_per_cell.png", "horizontal_cuts.png", "vertical_cut.png", "detections.png",
                  "pscr.png"):
         assert (figs / name).stat().st_size > 1000, name
     assert len(list((figs / "bscans").glob("*.png"))) == 17  # one B-scan per sweep
@@ -71,9 +73,21 @@ def test_metal_target_focuses_and_is_found(tiny_run):
     m = report["targets"][0]
     assert m["detected"] and m["position_error_m"] < 0.1
     assert m["pscr_db"]["psm"] > 12.0
-    img = read_image_h5(out / "image.h5")
+    img = read_image(out / "image.h5")
     i, j, k = np.unravel_index(np.argmax(img.data), img.data.shape)
     assert abs(img.x[i] - 0.5) <= 0.15 and abs(img.y[j] - 1.0) <= 0.15  # the metal disk is the brightest
+
+
+def test_processing_the_runs_dataset_with_its_recorded_config_gives_its_image(tiny_run, tmp_path):
+    out, report = tiny_run
+    run_img = read_image(out / "image.h5")
+    assert run_img.mask is not None  # the support mask survives the round trip (it was lost before)
+    assert process_main(["--dataset", str(out / "dataset.h5"), "--out", str(tmp_path), "--config",
+                         str(out / "image.h5"), "--no-figures"]) == 0
+    again = read_image(tmp_path / "image.h5")
+    assert np.array_equal(again.data, run_img.data) and np.array_equal(again.mask, run_img.mask)
+    dets = json.loads((tmp_path / "detections.json").read_text())
+    assert dets == json.loads((out / "detections.json").read_text())
 
 
 def test_cli_scenario_user_error_is_exit_2_without_traceback(tmp_path):

@@ -296,6 +296,18 @@ def test_minimal_scenario_gets_the_documented_defaults():
     assert s.scoring.clutter_region == 1.0
 
 
+def test_processing_and_scoring_defaults_are_the_component_dataclasses():
+    from gprsar.chain.pipeline import ChainConfig
+    from gprsar.detect import DetectionConfig
+    from gprsar.metrics.scoring import ScoringConfig
+    from scenarios import component_configs as cc
+
+    s = load_scenario(MINIMAL)
+    assert ChainConfig(**cc.chain_config(s)) == ChainConfig(eps_r=s.processing.eps_r, area=s.area.bounds,
+                                                            band=(s.radar.f_min, s.radar.f_max))
+    assert cc.detection_config(s) == DetectionConfig() and cc.scoring_config(s) == ScoringConfig()
+
+
 def test_preset_dependent_defaults_for_single_1x2():
     s = load_scenario(MINIMAL, {"ARRAY": "single-1x2"})
     assert (s.radar.f_min, s.radar.f_max) == (0.6e9, 3.0e9)

@@ -5,5 +5,6 @@ height_correction (radar height from the air-soil echo), height_shift (seed 000 
 svd_filter (distance-based SVD), interpolation (2D Delaunay, sparse barycentric weights), phase_shift_migration
 (PSM, seed 000 eq. 4-7, bistatic offset correction), masked_sar (backprojection), coregistration (forward /
 backward sweeps, equalization). pipeline.run_chain ties them together; live.LiveImager updates the image per
-sweep; run_process is the `process` entry (dataset.h5 -> image.h5, detections, cuts, metrics).
+sweep. The application that processes a dataset file (image.h5, detections, metrics) is gprsar.process_dataset;
+the chain imports neither detection nor metrics.
 """

@@ -40,6 +40,7 @@ from gprsar.chain.height_correction import (compare_heights, corrected_heights, 
 from gprsar.chain.height_shift import shift_to_height
 from gprsar.image import Image3D
 from gprsar.chain.interpolation import delaunay_weights
+from gprsar.chain.masked_sar import masked_sar_image
 from gprsar.chain.phase_shift_migration import bistatic_to_monostatic, psm_image
 from gprsar.chain.subsampling import sampling_interval, select_scans, track_keys
 from gprsar.chain.svd_filter import svd_filter
@@ -50,7 +51,7 @@ Method = Literal["psm", "masked-sar", "both"]
 
 @dataclass
 class ChainConfig:
-    """Parameters of the processing chain (SI units)."""
+    """Parameters of the processing chain (SI units); its defaults are the scenario [processing] and CLI defaults."""
 
     method: Method = "psm"
     dxy: float = 0.05  # horizontal voxel / grid step [m]
@@ -64,8 +65,8 @@ class ChainConfig:
     svd_distance: float = 1.0  # neighbourhood length of the SVD filter along the track [m]
     mask_along: float = 2.0  # masked-SAR mask / synthetic aperture along track [m]
     mask_across: float = 1.0  # masked-SAR mask across track [m]
-    subsample_spacing: float | None = None  # cell size [m]; None = seed 001 eq. 3 with L = mask_along, h_ref
-    interp_max_gap: float | None = 0.25  # triangles with a longer edge [m] are holes (masked)
+    subsample_spacing: float | None = 0.02  # cell size [m]; None = seed 001 eq. 3 with L = mask_along, h_ref
+    interp_max_gap: float | None = 0.3  # triangles with a longer edge [m] are holes (masked)
     band: tuple[float, float] | None = None  # processing band [Hz]; None = the dataset's (f_min, f_max)
     area: tuple[float, float, float, float] | None = None  # (x_min, x_max, y_min, y_max) [m]; None = data extent
     h_ref: float | None = None  # reference height of the height shift [m]; None = mean corrected CMP height
@@ -484,10 +485,6 @@ def _run_chain(records: ScanRecords, config: ChainConfig, progress: Callable[[st
 
 def _masked_sar(prep: PreparedScans, gx, gy, z, config: ChainConfig, f_band, result: ChainResult, stage: _Stages,
                 meta: dict) -> Image3D:
-    try:
-        from gprsar.chain.masked_sar import masked_sar_image
-    except ImportError as exc:  # pragma: no cover - depends on the masked-SAR module being present
-        raise ValueError(f"method 'masked-sar' needs gprsar.chain.masked_sar: {exc}") from None
     imgs = {}
     with stage("masked_sar"):
         for g in np.unique(prep.group):

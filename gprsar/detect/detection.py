@@ -22,3 +22,20 @@ class Detection:
         """Plain dict (JSON-ready)."""
         d = asdict(self)
         return {k: (int(v) if k == "n_voxels" else float(v)) for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    """CA-CFAR operating point and cluster size: the one source of these defaults (scenario [scoring], CLI)."""
+
+    cfar_pfa: float = 1.0e-4  # design probability of false alarm per cell [-]
+    cfar_guard: int = 2  # guard cells on each side [cells]
+    cfar_train: int = 8  # training cells on each side [cells]
+    cfar_min_voxels: int = 4  # smallest 3D cluster of CFAR hits kept as a detection [voxels]
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.cfar_pfa < 1.0:
+            raise ValueError(f"cfar_pfa must be in (0, 1), got {self.cfar_pfa}")
+        if self.cfar_guard < 0 or self.cfar_train < 1 or self.cfar_min_voxels < 1:
+            raise ValueError(f"cfar_guard >= 0, cfar_train >= 1 and cfar_min_voxels >= 1 needed, got "
+                             f"{self.cfar_guard}, {self.cfar_train}, {self.cfar_min_voxels}")

@@ -16,6 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from gprsar.config.scene_schema import load_scene_file
+from gprsar.config.validator import ConfigError
+from gprsar.forward.synthesize import synthesize
+
 HEADER = ["tx_x", "tx_y", "tx_z", "rx_x", "rx_y", "rx_z"]
 
 
@@ -64,15 +68,11 @@ def main(argv: list[str] | None = None) -> int:
     except PairsError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    from gprsar.config.scene_schema import load_scene_file  # lazy: the scene loader is a separate module
-
     try:
         scene, radar = load_scene_file(args.scene)
-    except Exception as e:  # the loader raises ConfigError (a ValueError) or OSError
+    except (ConfigError, OSError) as e:  # an invalid file, or one that cannot be read
         print(f"error: scene {args.scene}: {e}", file=sys.stderr)
         return 2
-    from gprsar.forward.synthesize import synthesize
-
     try:
         res = synthesize(scene, radar, None, tx, rx, None, seed=args.seed)
     except ValueError as e:
