@@ -6,6 +6,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+FDTD_STAMP := $(VENV)/.installed-fdtd
 export MPLBACKEND ?= Agg
 
 # make-style overrides handed to the scenario loader (validated like the file itself)
@@ -22,6 +23,11 @@ $(STAMP): requirements.txt constraints.txt pyproject.toml
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
+# the cross-checks' references (gprMax FDTD, bempp-cl boundary elements): the package's `fdtd` extra, pinned
+$(FDTD_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet --no-build-isolation -c constraints.txt -e ".[fdtd]"
+	@touch $(FDTD_STAMP)
+
 .PHONY: help venv test test-slow scenario validate process plan coverage realism bench regress paper clean
 
 help: ## list the targets
@@ -32,7 +38,7 @@ venv: $(STAMP) ## create .venv and install the pinned dependencies
 test: $(STAMP) ## run the fast test suite (what CI runs first)
 	$(PY) -m pytest -q
 
-test-slow: $(STAMP) ## run the slow tests (FDTD cross-checks, long flights)
+test-slow: $(FDTD_STAMP) ## run the slow tests (FDTD cross-checks, long flights; installs the fdtd extra)
 	$(PY) -m pytest -q -m slow
 
 scenario: $(STAMP) ## run a scenario end to end: NAME=landmines|ied|initial or FILE=x.toml [OUT=dir] [SCHEME= SEED= WIND= METHOD=]

@@ -50,6 +50,7 @@ def test_mseq_code_and_exact_correlation():
         mseq_correlate(raw[:, :100], code)
 
 
+@pytest.mark.slow  # gprMax is the fdtd extra, installed by make test-slow
 def test_ricker_equals_gprmax_waveform_class():
     import gprMax.waveforms as gprmax_waveforms
 
