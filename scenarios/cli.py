@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from gprsar.config.validator import ConfigError
+from scenarios.console_logging import configure_logging
 from scenarios.model import Scenario
 from scenarios.overrides import SHORT_NAMES, find_scenario, parse_assignments
 from scenarios.schema import load_scenario, scenario_to_toml
@@ -125,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of `gprtwin`; returns the exit status (2 for user errors, which print no traceback)."""
+    configure_logging()
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     try:

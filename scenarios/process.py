@@ -135,4 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    from scenarios.console_logging import configure_logging
+
+    configure_logging()
     sys.exit(main())
