@@ -8,8 +8,10 @@ from gprsar.io.dataset import (
     DatasetReader,
     DatasetWriter,
     IncompleteDatasetWarning,
+    ScanPositions,
     iter_chunks,
     read_dataset,
+    read_scan_positions,
     scene_from_dict,
     scene_from_json,
     scene_to_json,
@@ -21,6 +23,6 @@ from gprsar.io.records import ScanRecords
 
 __all__ = [
     "FORMAT_NAME", "FORMAT_VERSION", "DatasetFormatError", "DatasetOpenError", "DatasetReader", "DatasetWriter",
-    "IncompleteDatasetWarning", "ScanRecords", "iter_chunks", "read_dataset", "scene_from_dict",
-    "scene_from_json", "scene_to_json", "targets_from_table", "targets_to_table", "write_dataset",
+    "IncompleteDatasetWarning", "ScanPositions", "ScanRecords", "iter_chunks", "read_dataset", "read_scan_positions",
+    "scene_from_dict", "scene_from_json", "scene_to_json", "targets_from_table", "targets_to_table", "write_dataset",
 ]

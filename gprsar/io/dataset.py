@@ -692,6 +692,29 @@ def read_dataset(path: str | Path, *, with_truth: bool = True, with_raw: bool = 
         return layout.records(0, n, truth)
 
 
+@dataclasses.dataclass(frozen=True)
+class ScanPositions:
+    """The antenna positions and bookkeeping of a dataset's complete rows, without the A-scans (local ENU, m)."""
+
+    tx_pos: np.ndarray  # [N, 3] m
+    rx_pos: np.ndarray  # [N, 3] m
+    flags: np.ndarray  # [N] uint8 flag bits (gprsar.io.flags)
+    channel: np.ndarray  # [N] row of the channel table
+    sweep: np.ndarray | None  # [N] sweep index, when the dataset has one
+    attrs: dict[str, Any]  # root attributes (provenance, e.g. `area`)
+
+
+def read_scan_positions(path: str | Path) -> ScanPositions:
+    """Positions, flags, channel and sweep of a dataset's complete rows, validated like read_dataset, no samples."""
+    path = Path(path)
+    with _open_for_read(path) as f:
+        layout = _Layout(path, f, with_raw=False)
+        n = layout.n_complete
+        arrays = {k: layout.ds[k][:n].astype(_SCAN_SPEC[k][0], copy=False)
+                  for k in ("tx_pos", "rx_pos", "flags", "channel", "sweep") if k in layout.ds}
+        return ScanPositions(sweep=arrays.pop("sweep", None), attrs=dict(layout.attrs), **arrays)
+
+
 class DatasetReader:
     """Follows a dataset that may still be written (SWMR reader): each `poll` returns the new complete rows."""
 
