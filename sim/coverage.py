@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from gprsar.radar.array_presets import ArrayGeometry, array_preset
+from gprsar.radar.sampling_criterion import sampling_interval
 from sim.plan.survey_plan import SurveyPlan
 from sim.plan.sweep_patterns import F_MAX_DEFAULT, cmp_offsets_across, lambda_min, parse_area, plan_survey
 
@@ -49,19 +50,13 @@ MASK_ALONG = 2.0  # masked-SAR mask length along-track, seed 001 Sec. II-B [m]
 MASK_ACROSS = 1.0  # mask width across-track [m]
 
 
-def sampling_interval(lam_min: float, aperture: float, height: float) -> float:
-    """Spatial sampling interval of seed 001 eq. 3 [m]: lambda_min sqrt(L^2/4 + h^2) / (2 L)."""
-    if lam_min <= 0 or aperture <= 0 or height < 0:
-        raise ValueError(f"need lambda_min > 0, aperture L > 0, height >= 0; got {lam_min}, {aperture}, {height}")
-    return lam_min * math.sqrt(aperture**2 / 4.0 + height**2) / (2.0 * aperture)
-
-
 def cell_sizes(cell: str = "criterion", *, f_max: float = F_MAX_DEFAULT, height: float = 1.5,
                mask_along: float = MASK_ALONG, mask_across: float = MASK_ACROSS) -> tuple[float, float]:
     """(cell_along, cell_across) [m]: eq. 3 ('criterion') or lambda_min/2 ('nyquist')."""
-    lam = lambda_min(f_max)
     if cell == "criterion":
-        return sampling_interval(lam, mask_along, height), sampling_interval(lam, mask_across, height)
+        return (sampling_interval(f_max=f_max, aperture=mask_along, height=height),
+                sampling_interval(f_max=f_max, aperture=mask_across, height=height))
+    lam = lambda_min(f_max)
     if cell == "nyquist":
         return lam / 2.0, lam / 2.0
     raise ValueError(f"cell must be 'criterion' or 'nyquist', got {cell!r}")

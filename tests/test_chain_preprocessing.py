@@ -8,7 +8,7 @@ from helpers_chain_synth import make_records, pulses, surface_delay, two_way_del
 from gprsar.chain.average_subtraction import subtract_average
 from gprsar.chain.early_preprocessing import band_limit, band_window, mseq_impulse_response, time_window
 from gprsar.chain.height_correction import corrected_heights, envelope, estimate_height
-from gprsar.chain.subsampling import sampling_interval, select_scans
+from gprsar.chain.subsampling import select_scans
 from gprsar.chain.svd_filter import svd_filter
 from gprsar.io import flags as fl
 from gprsar.scene import C0
@@ -71,11 +71,6 @@ def test_time_window_tapers_outside():
     t = np.arange(100) * 1e-10
     y = time_window(np.ones((1, 100), np.float32), t, 2e-9, 6e-9, taper=1e-9)
     assert y[0, 40] == 1 and y[0, 0] == 0 and y[0, 99] == 0 and 0 < y[0, 15] < 1
-
-
-def test_sampling_interval_seed001():
-    # seed 001: h = 1.5 m, L = 2 m -> 0.45 lambda_min
-    assert sampling_interval(3e9, 1.5, 2.0) / (C0 / 3e9) == pytest.approx(0.45, abs=0.005)
 
 
 def test_subsampling_limits_oversampling_and_drops_flagged():

@@ -1,7 +1,6 @@
 """Coverage analysis: sampling criterion, cell grid, samples per cell, seed 001 Table I / Table III, CLI."""
 
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +12,7 @@ import pytest
 from gprsar.radar.array_presets import array_preset
 from gprsar.scene import C0
 from sim.coverage import (cell_edges, cell_sizes, coverage_stats, measurement_positions, plan_coverage,
-                          plot_coverage_map, samples_per_cell_map, sampling_interval, theoretical_plan)
+                          plot_coverage_map, samples_per_cell_map, theoretical_plan)
 from sim.plan.sweep_patterns import cmp_offsets_across, plan_survey
 
 A3X4 = array_preset("array-3x4")
@@ -25,10 +24,8 @@ TABLE_I = {"U-40": (0.83, 0.88, 54.55, 3), "U-20": (1.78, 0.83, 100.0, 7),
            "3X-80": (1.31, 0.95, 73.21, 3), "3X-40": (2.75, 1.01, 100.0, 9)}
 
 
-def test_sampling_interval_eq3():
+def test_cell_sizes_eq3():
     lam = C0 / 3e9
-    assert sampling_interval(lam, 2.0, 1.5) / lam == pytest.approx(math.sqrt(1 + 2.25) / 4)  # ~0.45
-    assert sampling_interval(lam, 1.0, 1.5) / lam == pytest.approx(math.sqrt(0.25 + 2.25) / 2)  # ~0.79
     along, across = cell_sizes("criterion")
     assert along / lam == pytest.approx(0.45, abs=0.005) and across / lam == pytest.approx(0.79, abs=0.005)
     assert cell_sizes("nyquist") == pytest.approx((lam / 2, lam / 2))

@@ -41,9 +41,10 @@ from gprsar.chain.height_shift import shift_to_height
 from gprsar.image import Image3D
 from gprsar.chain.interpolation import delaunay_weights
 from gprsar.chain.phase_shift_migration import bistatic_to_monostatic, psm_image
-from gprsar.chain.subsampling import sampling_interval, select_scans, track_keys
+from gprsar.chain.subsampling import select_scans, track_keys
 from gprsar.chain.svd_filter import svd_filter
 from gprsar.io.records import ScanRecords
+from gprsar.radar.sampling_criterion import sampling_interval
 
 Method = Literal["psm", "masked-sar", "both"]
 
@@ -173,7 +174,7 @@ def default_spacing(records: ScanRecords, config: ChainConfig, h_ref: float) -> 
     if config.subsample_spacing is not None:
         return float(config.subsample_spacing)
     f_max = config.band[1] if config.band else records.f_max
-    return float(min(sampling_interval(f_max, max(h_ref, 0.1), config.mask_along), config.dxy))
+    return float(min(sampling_interval(f_max=f_max, aperture=config.mask_along, height=max(h_ref, 0.1)), config.dxy))
 
 
 def early_preprocess(records: ScanRecords, config: ChainConfig) -> np.ndarray:

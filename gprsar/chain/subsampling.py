@@ -4,29 +4,19 @@ Hover, slow-downs and interrupted (re-flown) sweeps put many scans on the same s
 the coherent sum. Selection: every scan's horizontal common mid-point (TX/RX midpoint) falls in a square cell of
 side `spacing`; per track (channel and sweep, or channel and direction when the dataset has no sweep index) at
 most one scan per cell is kept, the one nearest the cell centre. With `spacing` at the spatial sampling
-criterion (seed 001 eq. 3) what the imaging needs is kept. Scans that fail `gprsar.io.flags.usable`
+criterion (seed 001 eq. 3, `gprsar.radar.sampling_criterion`) what the imaging needs is kept. Scans that fail `gprsar.io.flags.usable`
 (not RTK fixed, or corrupt) and scans off a sweep (direction 0, when the dataset marks any scan as on a sweep)
 are dropped first and counted.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from gprsar.io.flags import usable
 from gprsar.io.records import ScanRecords
-from gprsar.scene import C0
-
-
-def sampling_interval(f_max: float, height: float, aperture: float) -> float:
-    """Spatial sampling interval [m] of seed 001 eq. 3: lambda_min sqrt(L^2/4 + h^2) / (2 L)."""
-    if f_max <= 0 or height <= 0 or aperture <= 0:
-        raise ValueError(f"f_max, height and aperture must be > 0 (got {f_max}, {height}, {aperture})")
-    lam = C0 / f_max
-    return lam * math.sqrt(aperture**2 / 4.0 + height**2) / (2.0 * aperture)
 
 
 @dataclass

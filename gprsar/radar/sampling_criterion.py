@@ -1,0 +1,22 @@
+"""Spatial sampling criterion of seed 001 eq. 3: the scan spacing that a SAR aperture needs.
+
+Delta_u = lambda_min sqrt(L^2/4 + h^2) / (2 L), lambda_min = c / f_max, for a synthetic aperture (mask) of
+length L seen from height h (0.45 lambda_min for L = 2 m and 0.79 lambda_min for L = 1 m at h = 1.5 m).
+The one owner of the criterion: the coverage cells of the flight twin (`sim.coverage`) and the subsampling
+cell of the imaging chain (`gprsar.chain.pipeline`) both call it. The arguments are keyword-only because the
+two former copies took them in different orders.
+"""
+
+from __future__ import annotations
+
+import math
+
+from gprsar.scene import C0
+
+
+def sampling_interval(*, f_max: float, aperture: float, height: float) -> float:
+    """Sampling interval [m] of seed 001 eq. 3 for f_max [Hz], aperture L [m] and height h >= 0 [m]."""
+    if not (f_max > 0 and aperture > 0 and height >= 0):
+        raise ValueError(f"need f_max > 0 Hz, aperture L > 0 m, height >= 0 m; got {f_max}, {aperture}, {height}")
+    lam_min = C0 / f_max
+    return lam_min * math.sqrt(aperture**2 / 4.0 + height**2) / (2.0 * aperture)
