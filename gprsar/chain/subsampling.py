@@ -4,9 +4,9 @@ Hover, slow-downs and interrupted (re-flown) sweeps put many scans on the same s
 the coherent sum. Selection: every scan's horizontal common mid-point (TX/RX midpoint) falls in a square cell of
 side `spacing`; per track (channel and sweep, or channel and direction when the dataset has no sweep index) at
 most one scan per cell is kept, the one nearest the cell centre. With `spacing` at the spatial sampling
-criterion (seed 001 eq. 3, `gprsar.radar.sampling_criterion`) what the imaging needs is kept. Scans that fail `gprsar.io.flags.usable`
-(not RTK fixed, or corrupt) and scans off a sweep (direction 0, when the dataset marks any scan as on a sweep)
-are dropped first and counted.
+criterion (seed 001 eq. 3, `gprsar.radar.sampling_criterion`) what the imaging needs is kept. Scans that
+fail `gprsar.io.flags.usable` (not RTK fixed, or corrupt) and scans off a sweep (direction 0, when the dataset
+marks any scan as on a sweep) are dropped first and counted.
 """
 
 from __future__ import annotations
