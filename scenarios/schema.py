@@ -9,7 +9,6 @@ the same checks. All problems of a file are reported together in one ConfigError
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -52,8 +51,8 @@ from scenarios.model import (
     WindSettings,
 )
 from scenarios.overrides import apply_overrides
+from sim.plan.sweep_patterns import SCHEME_DOC, SCHEME_PATTERN, parse_scheme
 
-SCHEME_RE = r"(U|3X)-(\d+(?:\.\d+)?)"
 DEFAULT_SCHEME = {"array-3x4": "U-20", "single-1x2": "U-5"}  # seed 001 (U-20 flown), seed 000 (5 cm sweeps)
 DEFAULT_SPEED = {"array-3x4": 0.5, "single-1x2": 0.75}  # [m/s]; seed 000 flew 0.75 m/s
 DEFAULT_MASK_ACROSS = {"array-3x4": 1.0, "single-1x2": 2.0}  # [m] seed 001 mask 2 m x 1 m, seed 000 2 m x 2 m
@@ -66,8 +65,8 @@ AREA_REQUIRED = Table("area", AREA.entries, AREA.doc, required=True)
 FLIGHT = Table("flight", (
     Field("scheme", "str", "scanning scheme: U-<dx> uniform sweeps dx apart, 3X-<dx> triples of sweeps "
           "lambda_min/2 apart repeated every dx (dx in cm)", default=None,
-          default_doc="`\"U-20\"` (array-3x4), `\"U-5\"` (single-1x2)", pattern=SCHEME_RE,
-          pattern_doc="\"U-<dx cm>\" or \"3X-<dx cm>\", e.g. \"U-20\", \"3X-40\""),
+          default_doc="`\"U-20\"` (array-3x4), `\"U-5\"` (single-1x2)", pattern=SCHEME_PATTERN,
+          pattern_doc=SCHEME_DOC),
     Field("height_agl", "float", "planned height of the array above ground", "m", default=1.5, gt=0.0, le=20.0),
     Field("speed", "float", "along-track speed on the sweeps", "m/s", default=None,
           default_doc="`0.5` (array-3x4), `0.75` (single-1x2)", gt=0.0, le=10.0),
@@ -213,14 +212,6 @@ SCENARIO = Table("", (NAME, DESCRIPTION, SEED, AREA_REQUIRED) + SCENE_SECTIONS
                  + (FLIGHT, WIND, SENSORS, PROCESSING, SCORING))
 
 
-def parse_scheme(scheme: str) -> tuple[str, float]:
-    """Split a scheme name such as "3X-40" into its kind ("U" or "3X") and dx [m]."""
-    m = re.fullmatch(SCHEME_RE, scheme)
-    if m is None:
-        raise ValueError(f"bad scheme {scheme!r}; expected \"U-<dx cm>\" or \"3X-<dx cm>\", e.g. \"U-20\"")
-    return m.group(1), float(m.group(2)) / 100.0
-
-
 def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Read, override, validate and build one scenario file; raise ConfigError listing every problem."""
     raw, text = read_toml(path)
@@ -308,8 +299,6 @@ def _check_scenario(c: dict[str, Any], report: Report) -> None:
         fl["speed"] = DEFAULT_SPEED[array]
     if pr["mask_across"] is None:
         pr["mask_across"] = DEFAULT_MASK_ACROSS[array]
-    if valid(fl["scheme"]) and parse_scheme(fl["scheme"])[1] <= 0.0:
-        report.add("flight.scheme", "a scheme whose dx is > 0 cm", describe(fl["scheme"]))
     layers = c["soil"]["layers"]
     if pr["eps_r"] is None:
         top = layers[0] if layers else {"eps_r": 4.0, "water_content": None}
@@ -428,5 +417,5 @@ def _literal(v: Any) -> str:
 if __name__ == "__main__":
     print(scenario_reference_markdown())
 
-__all__ = ["ConfigError", "SCENARIO", "load_scenario", "parse_scheme", "scenario_to_dict", "scenario_to_toml",
+__all__ = ["ConfigError", "SCENARIO", "load_scenario", "scenario_to_dict", "scenario_to_toml",
            "scenario_reference_markdown"]

@@ -24,7 +24,6 @@ from scenarios.overrides import (
 )
 from scenarios.schema import (
     load_scenario,
-    parse_scheme,
     scenario_reference_markdown,
     scenario_to_dict,
     scenario_to_toml,
@@ -46,7 +45,7 @@ MALFORMED = {
     "string_for_number": ("flight.height_agl", "a number 0 < x <= 20 [m]", 'the string "high"', 8),
     "height_zero": ("flight.height_agl", "0 < x", "found 0", 8),
     "bad_scheme": ("flight.scheme", '"U-<dx cm>" or "3X-<dx cm>"', '"Z-9"', 8),
-    "scheme_zero_dx": ("flight.scheme", "dx is > 0", '"U-0"', 8),
+    "scheme_zero_dx": ("flight.scheme", "with dx > 0", '"U-0"', 8),
     "band_inverted": ("radar.f_max", "f_max > f_min = 3e9 Hz", "found 1e9", 9),
     "nyquist": ("radar.dt", "Nyquist", "found 2e-10", 8),
     "bad_method": ("processing.method", 'one of "psm", "masked-sar", "both"', '"psn"', 8),
@@ -460,10 +459,3 @@ def test_line_numbers_skip_multiline_strings(tmp_path):
                  'y_max = 3.0\n[flight]\nspeed = -1.0\n')
     (p,) = _load_error(f).problems
     assert p.path == "flight.speed" and p.line == 11
-
-
-def test_parse_scheme():
-    assert parse_scheme("U-20") == ("U", 0.20) and parse_scheme("3X-40") == ("3X", 0.40)
-    assert parse_scheme("U-2.5") == ("U", 0.025)
-    with pytest.raises(ValueError, match="bad scheme"):
-        parse_scheme("X-20")

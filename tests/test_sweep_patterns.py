@@ -1,6 +1,7 @@
 """U-dx / 3X-dx sweep patterns (seed 001 Sec. II-C, Table I counts) and the flight-time model."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,17 +19,40 @@ DOMAIN = (-0.4, 0.4, -0.4, 0.4)  # seed 001 Sec. IV: 0.8 m x 0.8 m
 LAM_HALF = C0 / 3e9 / 2
 
 
-@pytest.mark.parametrize("text, kind, dx", [("U-20", "U", 0.20), ("3X-40", "3X", 0.40), ("3x-80", "3X", 0.80),
-                                            ("U-5", "U", 0.05), (" U-12.5cm ", "U", 0.125)])
+# The scheme grammar, in one place: the planner's parser and the scenario schema's flight.scheme check must
+# accept and reject exactly the same strings.
+GOOD_SCHEMES = [("U-20", "U", 0.20), ("3X-40", "3X", 0.40), ("3x-80", "3X", 0.80), ("u-20", "U", 0.20),
+                ("U-5", "U", 0.05), ("U-2.5", "U", 0.025), (" U-12.5cm ", "U", 0.125), ("U-20 cm", "U", 0.20),
+                ("3X-40CM", "3X", 0.40), ("U-0.5", "U", 0.005), ("U-007", "U", 0.07), ("U-10.0", "U", 0.10)]
+BAD_SCHEMES = ["U20", "Y-20", "X-20", "Z-9", "U-0", "U-0.0", "U-00", "3X-0 cm", "", "U--5", "3X-", "U-20m",
+               "2X-40", "U-.5", "U-5.", "U - 20", "U-+20", "U-20 mm", "U-20 cm cm", "U-2e1", "U-\u0662\u0660"]
+
+
+@pytest.mark.parametrize("text, kind, dx", GOOD_SCHEMES)
 def test_parse_scheme_good(text, kind, dx):
     k, d = parse_scheme(text)
-    assert k == kind and d == pytest.approx(dx)
+    assert k == kind and d == pytest.approx(dx, rel=1e-15)
 
 
-@pytest.mark.parametrize("text", ["U20", "Y-20", "U-0", "", "U--5", "3X-", "U-20m", "2X-40"])
+@pytest.mark.parametrize("text", BAD_SCHEMES)
 def test_parse_scheme_bad(text):
     with pytest.raises(ValueError, match="scheme"):
         parse_scheme(text)
+
+
+def test_scenario_schema_accepts_exactly_the_parser_grammar():
+    from gprsar.config.validator import ConfigError
+    from scenarios.schema import load_scenario
+
+    minimal = Path(__file__).resolve().parents[1] / "scenarios" / "examples" / "minimal.toml"
+    for text, kind, dx in GOOD_SCHEMES:
+        f = load_scenario(minimal, {"SCHEME": text}).flight
+        assert (f.scheme, f.scheme_kind, f.dx) == (text, kind, parse_scheme(text)[1])
+    for text in BAD_SCHEMES:
+        with pytest.raises(ConfigError) as e:
+            load_scenario(minimal, {"SCHEME": text})
+        assert [p.path for p in e.value.problems] == ["flight.scheme"], text
+        assert "dx > 0" in e.value.problems[0].expected
 
 
 def test_parse_scheme_not_a_string():

@@ -31,22 +31,25 @@ from gprsar.scene import C0
 from sim.plan.survey_plan import Sweep, SurveyPlan
 
 F_MAX_DEFAULT = 3.0e9  # highest processed frequency of seed 001 [Hz]
-_SCHEME_RE = re.compile(r"^\s*(U|3X)-(\d+(?:\.\d+)?)\s*(cm)?\s*$", re.IGNORECASE)
+# Scheme grammar (the one owner; scenarios/schema.py validates flight.scheme with SCHEME_PATTERN):
+# "U-<dx>" or "3X-<dx>", dx in cm as digits with an optional decimal part ("12.5", not ".5" or "5."), dx > 0;
+# case-insensitive ("u-20", "3x-40"); an optional "cm" suffix, with or without a space before it ("U-20cm",
+# "U-20 cm"); white space around the whole is ignored. Nothing else: no "m" or other units, no sign, no spaces
+# around the "-".
+SCHEME_PATTERN = r"(?i)\s*(U|3X)-((?!0+(?:\.0+)?(?![0-9.]))[0-9]+(?:\.[0-9]+)?)\s*(?:cm)?\s*"  # full-match regex
+SCHEME_DOC = '"U-<dx cm>" or "3X-<dx cm>" with dx > 0, e.g. "U-20", "3X-40", "u-12.5 cm"'  # the grammar in words
+_SCHEME_RE = re.compile(SCHEME_PATTERN)
 _TOL = 1e-9  # geometric tolerance [m]
 
 
 def parse_scheme(scheme: str) -> tuple[str, float]:
-    """'U-20' / '3X-40' (dx in cm, optional 'cm' suffix) -> (kind 'U' or '3X', dx [m])."""
+    """'U-20' / '3X-40' / 'u-12.5 cm' (grammar: SCHEME_PATTERN, dx in cm) -> (kind 'U' or '3X', dx [m])."""
     if not isinstance(scheme, str):
         raise ValueError(f"scheme must be a string like 'U-20' or '3X-40', got {scheme!r}")
-    m = _SCHEME_RE.match(scheme)
+    m = _SCHEME_RE.fullmatch(scheme)
     if m is None:
-        raise ValueError(f"bad scheme {scheme!r}: expected 'U-<dx cm>' or '3X-<dx cm>', e.g. 'U-20' or '3X-40'")
-    kind = m.group(1).upper()
-    dx = float(m.group(2)) / 100.0
-    if dx <= 0:
-        raise ValueError(f"bad scheme {scheme!r}: dx must be > 0")
-    return kind, dx
+        raise ValueError(f"bad scheme {scheme!r}: expected {SCHEME_DOC}")
+    return m.group(1).upper(), float(m.group(2)) / 100.0
 
 
 def lambda_min(f_max: float = F_MAX_DEFAULT) -> float:
