@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from helpers_chain_synth import optical_leg, pulses
 
-from gprsar.chain.height_shift import (critical_angle, height_shift_range_error, incidence_angle, refracted_range,
+from gprsar.chain.height_shift import (height_shift_range_error, incidence_angle, refracted_range,
                                        shift_margin, shift_to_height)
+from gprsar.em import critical_angle
 from gprsar.scene import C0
 
 

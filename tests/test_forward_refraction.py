@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize, minimize_scalar
 
-from gprsar.forward.refraction import (critical_angle, layer_arrays, leg_quantities, refraction_point, solve_q,
+from gprsar.em import critical_angle
+from gprsar.forward.refraction import (layer_arrays, leg_quantities, refraction_point, solve_q,
                                        travel_time)
 from gprsar.scene import C0
 

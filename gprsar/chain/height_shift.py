@@ -8,7 +8,10 @@ is a band-limited fractional delay in the frequency domain. All traces are trimm
 further away than max_dev from h_ref are reported invalid (dropped by the pipeline).
 
 Also here: the refraction geometry of eq. 1 (Snell at the air-soil interface) and the range error of the
-height shift (seed 000 Fig. 4-5), used by the tests and by the bistatic offset correction.
+height shift (seed 000 Fig. 4-5), used by the tests and by the bistatic offset correction. The critical angle
+of eq. 2 is `gprsar.em.critical_angle`. The forward model (`gprsar.forward.refraction`) solves the same
+geometry with its own code on purpose: the chain's solver must never be what the synthetic data are checked
+against.
 """
 
 from __future__ import annotations
@@ -53,11 +56,6 @@ def incidence_angle(h: np.ndarray, d: np.ndarray, dist: np.ndarray, eps_r: float
     """Angle of incidence in air [rad] of the refracted ray from height h to depth d at horizontal distance dist."""
     x = refraction_offset(h, d, dist, eps_r)
     return np.arctan2(x, np.asarray(h, float))
-
-
-def critical_angle(eps_r: float) -> float:
-    """Critical angle [rad] of seed 000 eq. 2, asin(1 / sqrt(eps_r)): largest angle from the vertical in the soil."""
-    return math.asin(1.0 / math.sqrt(eps_r))
 
 
 def height_shift_range_error(h_ref: float, dh: np.ndarray, depth: np.ndarray, dist: float, eps_r: float) -> np.ndarray:

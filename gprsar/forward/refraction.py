@@ -11,7 +11,11 @@ distance D away, obeys Snell's law (seed eq. 1). We solve it in ray-parameter fo
 [0, D/sqrt(D^2 + h^2)] (the air term alone reaches D there). We iterate to |X - D| < 1e-12 m: this is the exact
 solution of the quartic of the single-layer case (eq. 1) to machine precision, and because the travel time is
 stationary with respect to the refraction point the delay error is far below 1e-18 s. In the soil the angle
-never exceeds the critical angle asin(1/n) (eq. 2), as q < 1.
+never exceeds the critical angle asin(1/n) (eq. 2, `gprsar.em.critical_angle`), as q < 1.
+
+This solver stays apart from the imaging chain's (`gprsar.chain.refraction_table.refraction_offset`, a
+bisection) on purpose: the forward model makes the data the chain is scored on, so it must not be validated
+with, or share code with, the chain. Only the closed-form critical angle has one neutral owner (`gprsar.em`).
 
 Quantities per leg: delay tau = sum_i n_i s_i / c (s_i the path length in segment i), geometric spreading
 L = sqrt((X/q) (dX/dq) cos(theta_air) cos(theta_end)) (the ray-tube spreading of a point source through flat
@@ -151,10 +155,3 @@ def travel_time(h: float, d: float, D: float, eps_r: float) -> float:
     """One-way travel time [s] from an antenna at height h [m] to a point at depth d [m], D [m] away."""
     x = refraction_point(h, d, D, eps_r)
     return (math.hypot(x, h) + math.sqrt(eps_r) * math.hypot(D - x, d)) / C0
-
-
-def critical_angle(eps_r: float) -> float:
-    """Critical angle [rad] in the soil (seed eq. 2): incidence for which the refracted angle is 90 deg."""
-    if eps_r <= 1.0:
-        raise ValueError(f"critical angle needs eps_r > 1, got {eps_r}")
-    return math.asin(1.0 / math.sqrt(eps_r))
