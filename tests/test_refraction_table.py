@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from gprsar.chain.refraction_table import RefractionTable, one_way_time_exact
+from gprsar.chain import height_shift
+from gprsar.chain.refraction_table import RefractionTable, one_way_time_exact, refraction_offset
 from gprsar.scene import C0
 
 
@@ -60,6 +61,21 @@ def test_table_error_bound_over_used_range():
     assert err_on.max() < 0.1e-12
     assert err_quartic.max() < 0.1e-12
     assert err_off.max() < 2e-12
+
+
+def test_one_bisection_solver_serves_the_height_shift_and_the_times():
+    # the chain has one refraction-point solver: the height shift's range and angle use the same function
+    assert height_shift.refraction_offset is refraction_offset
+    rng = np.random.default_rng(5)
+    rho, h, d = rng.uniform(0.0, 2.0, 200), rng.uniform(0.3, 2.0, 200), rng.uniform(0.0, 0.5, 200)
+    t = one_way_time_exact(rho, h, -d, 4.0)
+    t_rt = height_shift.refracted_range(h, d, rho, 4.0) / C0  # 60 bisection steps against the table's 50
+    np.testing.assert_allclose(t, t_rt, rtol=1e-15, atol=0.0)
+    # normal incidence: the refraction point is the antenna foot; free space: it lies on the straight line
+    assert np.all(refraction_offset(h, d, 0.0, 4.0) == 0.0)
+    np.testing.assert_allclose(refraction_offset(h, d, rho, 1.0), rho * h / (h + d), rtol=0, atol=1e-14)
+    with pytest.raises(ValueError, match="eps_r"):
+        refraction_offset(1.0, 0.1, 0.5, float("nan"))
 
 
 def test_table_rejects_bad_input():

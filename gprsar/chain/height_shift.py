@@ -8,10 +8,10 @@ is a band-limited fractional delay in the frequency domain. All traces are trimm
 further away than max_dev from h_ref are reported invalid (dropped by the pipeline).
 
 Also here: the refraction geometry of eq. 1 (Snell at the air-soil interface) and the range error of the
-height shift (seed 000 Fig. 4-5), used by the tests and by the bistatic offset correction. The critical angle
-of eq. 2 is `gprsar.em.critical_angle`. The forward model (`gprsar.forward.refraction`) solves the same
-geometry with its own code on purpose: the chain's solver must never be what the synthetic data are checked
-against.
+height shift (seed 000 Fig. 4-5), used by the tests and by the bistatic offset correction. The refraction point
+comes from the chain's one solver, `gprsar.chain.refraction_table.refraction_offset`; the critical angle of
+eq. 2 is `gprsar.em.critical_angle`. The forward model (`gprsar.forward.refraction`) solves the same geometry
+with its own code on purpose: the chain's solver must never be what the synthetic data are checked against.
 """
 
 from __future__ import annotations
@@ -21,28 +21,8 @@ import math
 import numpy as np
 import scipy.fft as sfft
 
+from gprsar.chain.refraction_table import refraction_offset
 from gprsar.scene import C0
-
-
-def refraction_offset(h: np.ndarray, d: np.ndarray, dist: np.ndarray, eps_r: float, iters: int = 60) -> np.ndarray:
-    """Horizontal distance [m] from the antenna foot to the refraction point (Snell, seed 000 eq. 1).
-
-    h: antenna height above the interface [m], d: scatterer depth below it [m], dist: horizontal antenna to
-    scatterer distance [m]; vectorised bisection on x in [0, dist] of x/R_air - sqrt(eps_r) (dist-x)/R_soil.
-    """
-    h, d, dist = np.broadcast_arrays(np.asarray(h, float), np.asarray(d, float), np.abs(np.asarray(dist, float)))
-    if eps_r < 1:
-        raise ValueError(f"eps_r must be >= 1, got {eps_r}")
-    n = math.sqrt(eps_r)
-    lo = np.zeros(h.shape)
-    hi = dist.copy()
-    for _ in range(iters):
-        x = 0.5 * (lo + hi)
-        g = x / np.hypot(x, h) - n * (dist - x) / np.maximum(np.hypot(dist - x, d), 1e-300)
-        pos = g > 0
-        hi = np.where(pos, x, hi)
-        lo = np.where(pos, lo, x)
-    return 0.5 * (lo + hi)
 
 
 def refracted_range(h: np.ndarray, d: np.ndarray, dist: np.ndarray, eps_r: float) -> np.ndarray:

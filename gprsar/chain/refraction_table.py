@@ -3,13 +3,18 @@
 An antenna at height h > 0 above the flat surface z = 0 and an image point at height z (z <= 0 below the
 surface, z < h above it) at horizontal distance rho: below the surface the ray refracts at the interface point
 that minimises the Fermat time t(r) = sqrt(h^2 + r^2) / c + n sqrt(z^2 + (rho - r)^2) / c (n = sqrt(eps_r)),
-above it the ray is straight in air. `one_way_time_exact` solves this for any array of points; the
-`RefractionTable` stores it on a (h, rho, z) grid, with z the image's own depth axis, so that backprojection
+above it the ray is straight in air. `refraction_offset` (the chain's one bisection solver of this refraction
+point; the height shift's refraction geometry uses it too) finds r, `one_way_time_exact` gives the time for any
+array of points; the `RefractionTable` stores it on a (h, rho, z) grid, with z the image's own depth axis, so that backprojection
 only interpolates in (h, rho) (bilinear, error well under a picosecond for the default steps).
+The forward model (`gprsar.forward.refraction`) solves the same refraction with its own code on purpose (ray
+parameter, Newton): the forward model must not be validated with the chain's code, so this solver is never
+shared with it.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +22,29 @@ import numpy as np
 from gprsar.scene import C0
 
 _BISECTION_STEPS = 50  # the bracket [0, rho] shrinks to rho / 2**50 (~1e-15 m); time errors are 2nd order in it
+
+
+def refraction_offset(h: np.ndarray | float, d: np.ndarray | float, dist: np.ndarray | float, eps_r: float,
+                      iters: int = 60) -> np.ndarray:
+    """Horizontal distance [m] from the antenna foot to the refraction point (Snell, seed 000 eq. 1).
+
+    h: antenna height above the interface [m], d: scatterer depth below it [m] (>= 0), dist: horizontal antenna
+    to scatterer distance [m] (sign ignored); vectorised bisection on x in [0, |dist|] of the Fermat derivative
+    x / R_air - sqrt(eps_r) (|dist| - x) / R_soil, which increases in x; the bracket shrinks to |dist| / 2**iters.
+    """
+    if not eps_r >= 1.0:
+        raise ValueError(f"eps_r must be >= 1, got {eps_r}")
+    h, d, dist = np.broadcast_arrays(np.asarray(h, float), np.asarray(d, float), np.abs(np.asarray(dist, float)))
+    n = math.sqrt(eps_r)
+    lo = np.zeros(h.shape)
+    hi = dist.copy()
+    for _ in range(iters):
+        x = 0.5 * (lo + hi)
+        g = x / np.hypot(x, h) - n * (dist - x) / np.maximum(np.hypot(dist - x, d), 1e-300)
+        pos = g > 0
+        hi = np.where(pos, x, hi)
+        lo = np.where(pos, lo, x)
+    return 0.5 * (lo + hi)
 
 
 def one_way_time_exact(rho: np.ndarray | float, h: np.ndarray | float, z: np.ndarray | float,
@@ -32,16 +60,7 @@ def one_way_time_exact(rho: np.ndarray | float, h: np.ndarray | float, z: np.nda
         raise ValueError("image point height z must be below the antenna height h")
     n = np.sqrt(eps_r)
     d = np.maximum(-z, 0.0)  # depth below the surface (0 for points above it)
-    # Fermat: f'(r) = r / sqrt(h^2 + r^2) - n (rho - r) / sqrt(d^2 + (rho - r)^2) is increasing in r on [0, rho]
-    lo = np.zeros_like(rho)
-    hi = rho.copy()
-    for _ in range(_BISECTION_STEPS):
-        r = 0.5 * (lo + hi)
-        g = r / np.hypot(h, r) - n * (rho - r) / np.maximum(np.hypot(d, rho - r), 1e-300)
-        pos = g > 0.0
-        hi = np.where(pos, r, hi)
-        lo = np.where(pos, lo, r)
-    r = 0.5 * (lo + hi)
+    r = refraction_offset(h, d, rho, eps_r, iters=_BISECTION_STEPS)
     t_soil = (np.hypot(h, r) + n * np.hypot(d, rho - r)) / C0
     t_air = np.hypot(rho, h - z) / C0  # straight path for points at or above the surface
     return np.where(z < 0.0, t_soil, t_air)
