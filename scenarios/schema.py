@@ -33,6 +33,7 @@ from gprsar.config.validator import (
     fmt,
     read_toml,
     spec_markdown,
+    toml_text,
     valid,
 )
 from gprsar.scene import C0
@@ -281,7 +282,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
 
 def scenario_to_toml(s: Scenario) -> str:
     """The scenario as TOML text with every key explicit."""
-    return _toml_text(scenario_to_dict(s))
+    return toml_text(scenario_to_dict(s))
 
 
 def scenario_reference_markdown() -> str:
@@ -368,50 +369,6 @@ def _build(c: dict[str, Any], path: Path) -> Scenario:
         scoring=ScoringSettings(**c["scoring"]),
         source_path=path,
     )
-
-
-def _toml_text(data: dict[str, Any]) -> str:
-    """TOML text of a dict of scalars, arrays of scalars, tables and arrays of tables."""
-    lines: list[str] = []
-    _emit_table(data, "", lines)
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def _emit_table(d: dict[str, Any], path: str, lines: list[str]) -> None:
-    scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and not _is_table_array(v)}
-    if path and scalars:
-        lines += ["", f"[{path}]"]
-    for k, v in scalars.items():
-        lines.append(f"{k} = {_literal(v)}")
-    for k, v in d.items():
-        sub = f"{path}.{k}" if path else k
-        if isinstance(v, dict):
-            _emit_table(v, sub, lines)
-        elif _is_table_array(v):
-            for item in v:
-                flat = {kk: vv for kk, vv in item.items() if not isinstance(vv, dict) and not _is_table_array(vv)}
-                lines += ["", f"[[{sub}]]"] + [f"{kk} = {_literal(vv)}" for kk, vv in flat.items()]
-
-
-def _is_table_array(v: Any) -> bool:
-    return isinstance(v, list) and len(v) > 0 and all(isinstance(x, dict) for x in v)
-
-
-def _literal(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        short = fmt(v)  # 1.5e9 rather than 1500000000.0 where that is exact
-        return short if "e" in short and float(short) == v else repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_literal(x) for x in v) + "]"
-    raise ValueError(f"cannot write {type(v).__name__} value {v!r} as TOML")
 
 
 if __name__ == "__main__":

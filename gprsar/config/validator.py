@@ -113,7 +113,7 @@ class Field:
     def expected_text(self) -> str:
         """What a valid value looks like, for error messages."""
         if self.choices is not None:
-            return "one of " + ", ".join(_toml_literal(c) for c in self.choices)
+            return "one of " + ", ".join(toml_literal(c) for c in self.choices)
         if self.pattern is not None:
             return self.pattern_doc or f"a string matching {self.pattern!r}"
         words = {"float": "a number", "int": "an integer", "bool": "true or false", "str": "a string",
@@ -310,12 +310,12 @@ def describe(value: Any) -> str:
     if isinstance(value, float):
         return _num(value)
     if isinstance(value, str):
-        return f"the string {_toml_literal(value)}"
+        return f"the string {toml_literal(value)}"
     if isinstance(value, dict):
         return "a table"
     if isinstance(value, list):
         if len(value) <= 6 and all(isinstance(v, (int, float, str, bool)) for v in value):
-            return "[" + ", ".join(_toml_literal(v) for v in value) + "]"
+            return "[" + ", ".join(toml_literal(v) for v in value) + "]"
         return f"an array of {len(value)} item(s)"
     return type(value).__name__
 
@@ -354,12 +354,12 @@ def _default_doc(f: Field) -> str:
         return "**required**"
     if f.default is None:
         return "none"
-    return f"`{_toml_literal(f.default)}`"
+    return f"`{toml_literal(f.default)}`"
 
 
 def _allowed_doc(f: Field) -> str:
     if f.choices is not None:
-        return " \\| ".join(f"`{_toml_literal(c)}`" for c in f.choices)
+        return " \\| ".join(f"`{toml_literal(c)}`" for c in f.choices)
     if f.pattern is not None:
         return f.pattern_doc.replace("|", "\\|")
     return f.range_text() or "any"
@@ -411,20 +411,49 @@ def _num(x: float | None) -> str:
     return re.sub(r"e([+-])0*(\d)", lambda m: "e" + ("-" if m.group(1) == "-" else "") + m.group(2), f"{x:g}")
 
 
-def _toml_literal(v: Any) -> str:
+def toml_literal(v: Any) -> str:
+    """TOML literal that tomllib reads back as exactly `v` (bool, int, float incl. inf, str, list/tuple of these)."""
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, int):
+        return str(v)
     if isinstance(v, float):
         if math.isinf(v):
             return _num(v)
-        if v == 0.0 or 1e-3 <= abs(v) < 1e5:
-            return repr(v)
-        return _num(float(f"{v:.6g}"))
+        short = _num(v)  # 1.5e9 rather than 1500000000.0 where that is exact
+        return short if "e" in short and float(short) == v else repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_literal(x) for x in v) + "]"
-    return str(v)
+        return "[" + ", ".join(toml_literal(x) for x in v) + "]"
+    raise ValueError(f"cannot write {type(v).__name__} value {v!r} as TOML")
+
+
+def toml_text(data: dict[str, Any]) -> str:
+    """TOML text of a dict of scalars, arrays of scalars, tables and arrays of tables (no None values)."""
+    lines: list[str] = []
+    _emit_table(data, "", lines)
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _emit_table(d: dict[str, Any], path: str, lines: list[str]) -> None:
+    scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and not _is_table_array(v)}
+    if path and scalars:
+        lines += ["", f"[{path}]"]
+    for k, v in scalars.items():
+        lines.append(f"{k} = {toml_literal(v)}")
+    for k, v in d.items():
+        sub = f"{path}.{k}" if path else k
+        if isinstance(v, dict):
+            _emit_table(v, sub, lines)
+        elif _is_table_array(v):
+            for item in v:
+                flat = {kk: vv for kk, vv in item.items() if not isinstance(vv, dict) and not _is_table_array(vv)}
+                lines += ["", f"[[{sub}]]"] + [f"{kk} = {toml_literal(vv)}" for kk, vv in flat.items()]
+
+
+def _is_table_array(v: Any) -> bool:
+    return isinstance(v, list) and len(v) > 0 and all(isinstance(x, dict) for x in v)
 
 
 _KEY = r'(?:[A-Za-z0-9_\-]+|"[^"]*")'
