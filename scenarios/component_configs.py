@@ -51,11 +51,6 @@ def imu_config(s: Scenario) -> ImuConfig:
                      accel_noise_density=i.accel_noise_density, accel_bias_sigma=i.accel_bias_sigma)
 
 
-def twin_heading(s: Scenario) -> str:
-    """The flight twin's spelling of [flight] heading ("fixed" / "nose_forward")."""
-    return s.flight.heading.replace("-", "_")
-
-
 def battery_spec(s: Scenario, mass_kg: float) -> BatterySpec:
     """BatterySpec of the [flight] battery keys; hover power from momentum theory at the airframe mass [kg]."""
     f = s.flight

@@ -13,6 +13,7 @@ from typing import Literal
 
 from gprsar.radar.config import RadarConfig
 from gprsar.scene import Scene
+from sim.plan.heading import DEFAULT_HEADING, Heading
 
 WIND_REFERENCE_HEIGHT = 6.1  # height of the mean wind speed, 20 ft as in MIL-F-8785C / MIL-HDBK-1797 [m]
 
@@ -64,7 +65,7 @@ class FlightSettings:
     home_lat: float  # WGS-84 latitude of the local ENU origin [deg]
     home_lon: float  # WGS-84 longitude of the local ENU origin [deg]
     home_alt: float  # altitude of the local ENU origin above mean sea level [m]
-    heading: str = "fixed"  # "fixed" yaw on all sweeps or "nose-forward" (180 deg turn at each reversal)
+    heading: Heading = DEFAULT_HEADING  # "fixed" yaw on all sweeps or "nose-forward" (180 deg turn at each reversal)
     plan_file: str | None = None  # a QGroundControl .plan to fly instead of planning `scheme` (relative path)
 
 

@@ -110,7 +110,7 @@ def fly_and_record(s: Scenario, run: RunDir, timer: StageTimer) -> dict[str, Any
     with timer.stage("fly") as progress:
         log = fly_survey(plan, terrain=s.scene.terrain, wind=cc.wind_config(s), rtk=cc.rtk_config(s),
                          rangefinder=cc.rangefinder_config(s), imu=cc.imu_config(s), geometry=geometry, seed=s.seed,
-                         heading=cc.twin_heading(s), progress=progress)
+                         heading=s.flight.heading, progress=progress)
         realism = flight_realism(log)
     with timer.stage("trigger"):
         tl = radar_timeline(log, geometry, s.seed)

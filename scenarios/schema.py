@@ -52,6 +52,7 @@ from scenarios.model import (
     WindSettings,
 )
 from scenarios.overrides import apply_overrides
+from sim.plan.heading import DEFAULT_HEADING, HEADINGS
 from sim.plan.sweep_patterns import SCHEME_DOC, SCHEME_PATTERN, parse_scheme
 
 DEFAULT_SCHEME = {"array-3x4": "U-20", "single-1x2": "U-5"}  # seed 001 (U-20 flown), seed 000 (5 cm sweeps)
@@ -88,8 +89,8 @@ FLIGHT = Table("flight", (
     Field("home_alt", "float", "altitude of the local ENU origin above mean sea level", "m", default=700.0,
           ge=-500.0, le=9000.0),
     Field("heading", "str", "yaw on the sweeps: fixed (the nose keeps one direction, the drone flies forward and "
-          "backward) or nose-forward (it turns 180 deg at every reversal)", default="fixed",
-          choices=("fixed", "nose-forward")),
+          "backward) or nose-forward (it turns 180 deg at every reversal)", default=DEFAULT_HEADING,
+          choices=HEADINGS),
     Field("plan_file", "str", "fly this QGroundControl .plan (path relative to the scenario file) instead of "
           "planning the scheme; its sweeps are moved into this scenario's ENU frame through the two home points",
           default=None, default_doc="none: plan `scheme` over the area"),

@@ -20,12 +20,15 @@ Theoretical positions (`measurement_positions`): triggers every `step` metres al
 speed x step duration, 2.33 cm for the array-3x4 at 0.5 m/s; seed 001 Table I assumes 2 cm), the switching
 sequence phased so that its first step is recorded where the sweep enters the area.
 
-Agreement with seed 001 Table I (0.8 m x 0.8 m, 2 cm step; ours / paper, mean, std, coverage, sweeps):
+Agreement with seed 001 Table I (0.8 m x 0.8 m, 2 cm step, heading "nose-forward"; ours / paper, mean, std,
+coverage, sweeps):
 U-40 0.82/0.83, 0.93/0.88, 51.7/54.6 %, 3/3; U-20 1.78/1.78, 0.97/0.83, 97.1/100 %, 7/7; 3X-80 1.31/1.31,
 0.93/0.95, 75.6/73.2 %, 3/3; 3X-40 2.75/2.75, 1.23/1.01, 97.1/100 %, 9/9. The means and sweep counts are
 robust; std and coverage depend on where the switching sequence's steps fall along-track relative to the cells
 (which the paper does not state): over all phasings std varies by up to ~30 % and coverage by up to ~10
-points (3X-80 most), so tests hold means to 5 %, coverage to 5 points and std to 25 %.
+points (3X-80 most), so tests hold means to 5 %, coverage to 5 points and std to 25 %. With the default heading
+"fixed" (sim.plan.heading) means and sweeps are the same and std / coverage move within that spread (U-40
+0.90 / 52.2 %, 3X-80 0.97 / 75.1 %, 3X-40 1.24 / 97.6 %, U-20 unchanged).
 
 CLI: python -m sim.coverage --scheme U-40 --area 0.8x0.8 --step 0.02 --json
      python -m sim.coverage --dataset runs/x/dataset.h5 [--area ...] --json [--png map.png]
@@ -43,6 +46,7 @@ import numpy as np
 
 from gprsar.radar.array_presets import ArrayGeometry, array_preset
 from gprsar.radar.sampling_criterion import sampling_interval
+from sim.plan.heading import DEFAULT_HEADING, HEADINGS, Heading, check_heading
 from sim.plan.survey_plan import SurveyPlan
 from sim.plan.sweep_patterns import F_MAX_DEFAULT, cmp_offsets_across, lambda_min, parse_area, plan_survey
 
@@ -138,18 +142,17 @@ def coverage_stats(positions_xy: np.ndarray, area: tuple[float, float, float, fl
 
 
 def measurement_positions(plan: SurveyPlan, geometry: ArrayGeometry, *, step: float | None = None,
-                          heading: str = "nose-forward") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                          heading: Heading = DEFAULT_HEADING) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Theoretical CMP positions [M, 2] m, sweep index [M] and channel row [M] of every sample of `plan`.
 
-    step: along-track trigger spacing [m] (None: plan.speed x geometry.step_duration). heading:
-    'nose-forward' (CMP order flips on backward sweeps) or 'fixed' (constant yaw, body y always to -x).
+    step: along-track trigger spacing [m] (None: plan.speed x geometry.step_duration). heading (sim.plan.heading):
+    'fixed' (constant yaw, body y always to -x) or 'nose-forward' (CMP order flips on backward sweeps).
     """
     if step is None:
         step = plan.speed * geometry.step_duration
     if not np.isfinite(step) or step <= 0:
         raise ValueError(f"step must be > 0 m, got {step}")
-    if heading not in ("nose-forward", "fixed"):
-        raise ValueError(f"heading must be 'nose-forward' or 'fixed', got {heading!r}")
+    check_heading(heading)
     _, _, y_min, y_max = _check_area(plan.area)
     n_steps = len(geometry.steps)
     steps = [np.asarray(s, dtype=np.int64) for s in geometry.steps]
@@ -179,7 +182,7 @@ def measurement_positions(plan: SurveyPlan, geometry: ArrayGeometry, *, step: fl
 
 
 def plan_coverage(plan: SurveyPlan, geometry: ArrayGeometry, *, step: float | None = None, cell: str = "criterion",
-                  f_max: float = F_MAX_DEFAULT, heading: str = "nose-forward",
+                  f_max: float = F_MAX_DEFAULT, heading: Heading = DEFAULT_HEADING,
                   area: tuple[float, float, float, float] | None = None) -> dict:
     """coverage_stats of the theoretical measurement positions of `plan` over its area (or `area`)."""
     pos, sw, _ = measurement_positions(plan, geometry, step=step, heading=heading)
@@ -285,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="along-track trigger spacing [m] (default speed x step duration)")
     ap.add_argument("--cell", choices=("criterion", "nyquist"), default="criterion")
     ap.add_argument("--f-max", type=float, default=F_MAX_DEFAULT, help="highest processed frequency [Hz]")
-    ap.add_argument("--heading", choices=("nose-forward", "fixed"), default="nose-forward")
+    ap.add_argument("--heading", choices=HEADINGS, default=DEFAULT_HEADING, help="yaw on the sweeps")
     ap.add_argument("--dataset", help="analyse the flown positions of this dataset.h5 instead of a scheme")
     ap.add_argument("--include-off-sweep", action="store_true", help="keep scans flagged OFF_SWEEP (dataset)")
     ap.add_argument("--png", help="write the samples-per-cell map to this PNG")

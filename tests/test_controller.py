@@ -57,7 +57,7 @@ def test_position_error_tilts_towards_the_reference():
 def test_reference_is_smooth_bounded_and_at_speed():
     plan = SurveyPlan("U-20", (0, 0.4, 0, 4), 1.5, 0.5,
                       (Sweep(0, 0.0, -1, 5), Sweep(1, 0.2, 5, -1), Sweep(2, 0.4, -1, 5)))
-    ref = build_reference(plan, accel_max=0.5)
+    ref = build_reference(plan, accel_max=0.5, heading="nose-forward")
     s = ref.sample_rate(1000.0)
     assert np.abs(np.diff(s.pos, axis=0)).max() < 0.5 * 1e-3 * 1.01 + 1e-9  # |v| <= 0.5 m/s: continuous
     assert np.abs(np.diff(s.vel, axis=0)).max() < 0.51e-3  # |a| <= 0.5 m/s^2: velocity continuous
@@ -91,7 +91,7 @@ def test_calm_hover_holds_position():
 
 def test_straight_sweep_tracking_perfect_sensors():
     plan = SurveyPlan("U-20", (0, 0.2, 0, 6), 1.5, 0.5, (Sweep(0, 0.0, -1.0, 7.0),))
-    log = perfect_sim(plan).run()
+    log = perfect_sim(plan, heading="nose-forward").run()
     ct = log.cross_track_error()
     assert np.sqrt(np.nanmean(ct**2)) < 0.005
     assert np.sqrt(np.mean(log.tracking_error()[log.on_sweep] ** 2)) < 0.01

@@ -82,7 +82,7 @@ def test_bad_positions():
 def test_table1(scheme):
     mean, std, cov, sweeps = TABLE_I[scheme]
     plan = theoretical_plan(scheme, DOMAIN, A3X4)
-    pos, sw, _ = measurement_positions(plan, A3X4, step=0.02)
+    pos, sw, _ = measurement_positions(plan, A3X4, step=0.02, heading="nose-forward")  # as in the module doc
     st = coverage_stats(pos, DOMAIN, *cell_sizes(), sweep_ids=sw)
     assert st["sweeps"] == sweeps
     assert st["samples_per_cell_mean"] == pytest.approx(mean, rel=0.05)
@@ -93,7 +93,7 @@ def test_table1(scheme):
 
 def test_measurement_positions_follow_switching_sequence():
     plan = plan_survey(DOMAIN, "U-40", A3X4, 1.5, 0.5, margin_along=0.0)
-    pos, sw, ch = measurement_positions(plan, A3X4, step=0.02)
+    pos, sw, ch = measurement_positions(plan, A3X4, step=0.02, heading="nose-forward")
     n_trig = 41  # 0.8 m / 2 cm + 1 per sweep
     assert len(pos) == len(plan.sweeps) * n_trig * 2
     s0 = plan.sweeps[0]
@@ -106,6 +106,7 @@ def test_measurement_positions_follow_switching_sequence():
     assert np.allclose(pos[back, 0], plan.sweeps[1].x + A3X4.cmp_offsets_body()[ch[back], 1])
     pos_f, _, _ = measurement_positions(plan, A3X4, step=0.02, heading="fixed")
     assert not np.allclose(pos_f[back, 0], pos[back, 0])
+    assert np.array_equal(measurement_positions(plan, A3X4, step=0.02)[0], pos_f)  # the default heading is fixed
     # default step: speed x step duration (2.33 cm at 0.5 m/s)
     pos_t, _, _ = measurement_positions(plan, A3X4)
     assert len(pos_t) < len(pos)

@@ -20,10 +20,10 @@ from sim.wind.wind_field import WindConfig
 PLAN = SurveyPlan("U-20", (0.0, 0.2, 0.0, 10.0), 1.5, 0.5, (Sweep(0, 0.0, -1.0, 11.0), Sweep(1, 0.2, 11.0, -1.0)))
 
 
-def fly(seed, wind=None, terrain=Terrain()):
+def fly(seed, wind=None, terrain=Terrain(), **kwargs):
     return fly_survey(PLAN, terrain=terrain, wind=wind or WindConfig(), rtk=RtkConfig(),
                       rangefinder=RangefinderConfig(), imu=ImuConfig(), geometry=array_preset("array-3x4"),
-                      seed=seed)
+                      seed=seed, **kwargs)
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_forward_backward_tilt_sign_differs():
     """In a steady crosswind the along-track lean flips with the flight direction, by the drag balance at v."""
     from sim.flight.airframe import AIR_DENSITY, GRAVITY, m600_pro
 
-    log = fly(3, WindConfig(mean_speed=5.0, turbulence="none", random_gust_rate=0.0))
+    log = fly(3, WindConfig(mean_speed=5.0, turbulence="none", random_gust_rate=0.0), heading="nose-forward")
     r = flight_realism(log)
     af = m600_pro()
     v = PLAN.speed

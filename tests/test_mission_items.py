@@ -20,7 +20,7 @@ PLAN = plan_survey((0.0, 1.2, 0.0, 4.0), "U-20", A3X4, 1.5, 0.5)
 
 
 def test_command_sequence():
-    cmds = mission_commands(PLAN, HOME)
+    cmds = mission_commands(PLAN, HOME, heading="nose-forward")
     codes = [c.command for c in cmds]
     n = len(PLAN.sweeps)
     assert codes == [22, 178] + [16] * (2 * n) + [20]
@@ -38,6 +38,8 @@ def test_fixed_heading_and_land():
     cmds = mission_commands(PLAN, HOME, heading="fixed", fixed_yaw_deg=90.0, end="land")
     assert {c.params[3] for c in cmds if c.command == 16} == {90.0}
     assert cmds[-1].command == 21 and cmds[-1].params[4:6] == (HOME.lat_deg, HOME.lon_deg)
+    # the default heading is fixed (sim.plan.heading), yaw fixed_yaw_deg = 0 on every sweep
+    assert {c.params[3] for c in mission_commands(PLAN, HOME) if c.command == 16} == {0.0}
 
 
 def test_messages_seq_and_fields():

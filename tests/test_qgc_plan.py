@@ -67,7 +67,7 @@ def test_geodesy_bad_input():
 
 def test_export_structure():
     plan = _plan()
-    doc = plan_to_qgc(plan, HOME)
+    doc = plan_to_qgc(plan, HOME, heading="nose-forward")
     json.dumps(doc, allow_nan=False)  # strict JSON: NaN params are written as null
     assert doc["fileType"] == "Plan" and doc["version"] == 1
     assert doc["geoFence"] == {"circles": [], "polygons": [], "version": 2}

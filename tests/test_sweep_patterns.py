@@ -2,6 +2,7 @@
 
 import math
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from gprsar.radar.array_presets import array_preset
 from gprsar.scene import C0
 from sim.plan.flight_time import (FlightTimeModel, mission_time, quintic_peak_accel, trapezoid_time,
                                   transition_duration)
+from sim.plan.heading import DEFAULT_HEADING, HEADINGS, Heading, check_heading
 from sim.plan.survey_plan import Sweep, SurveyPlan
 from sim.plan.sweep_patterns import (cmp_offsets_across, parse_area, parse_scheme, plan_survey,
                                      sweep_count_edge_to_edge)
@@ -247,10 +249,26 @@ def test_flight_time_matches_flight_twin():
 
     plan = plan_survey((0.0, 1.2, 0.0, 4.0), "3X-40", A3X4, 1.5, 0.5)
     # the twin picks transition durations on a 2 % grid, never shorter than the exact minimum
-    for twin_heading, heading in (("nose_forward", "nose-forward"), ("fixed", "fixed")):
-        path = build_reference(plan, heading=twin_heading)
-        dur = path.duration() if callable(path.duration) else path.duration
-        assert mission_time(plan, FlightTimeModel(heading=heading)).total_s == pytest.approx(dur, rel=0.02)
+    for heading in HEADINGS:  # one spelling for the planner and the twin
+        path = build_reference(plan, heading=heading)
+        assert path.heading == heading
+        assert mission_time(plan, FlightTimeModel(heading=heading)).total_s == pytest.approx(path.duration, rel=0.02)
+    # and one default: both model the same heading when none is given
+    assert build_reference(plan).heading == FlightTimeModel().heading == DEFAULT_HEADING == "fixed"
+    assert mission_time(plan, FlightTimeModel()).total_s == pytest.approx(build_reference(plan).duration, rel=0.02)
+
+
+def test_heading_literal_default_and_check():
+    from scenarios.schema import FLIGHT
+
+    assert HEADINGS == get_args(Heading) == ("fixed", "nose-forward")
+    assert FLIGHT.entry("heading").choices == HEADINGS and FLIGHT.entry("heading").default == DEFAULT_HEADING
+    assert [check_heading(h) for h in HEADINGS] == list(HEADINGS)
+    for bad in ("nose_forward", "Fixed", "sideways", ""):
+        with pytest.raises(ValueError, match="heading must be one of 'fixed', 'nose-forward'"):
+            check_heading(bad)
+        with pytest.raises(ValueError, match="heading"):
+            FlightTimeModel(heading=bad)
 
 
 def test_flight_time_model_bad_input():

@@ -29,7 +29,7 @@ def landmines_u20_plan(margin_along: float = 1.0) -> SurveyPlan:
 def bench_flight(seed: int = 0, max_sweeps: int | None = None, heading: str = "fixed") -> dict[str, Any]:
     """Fly the U-20 landmines mission in the default (moderate gusty) wind and time it; max_sweeps trims it.
 
-    heading "fixed" is the scenarios' default ([flight] heading); "nose_forward" turns 180 deg per reversal.
+    heading "fixed" is the scenarios' default ([flight] heading); "nose-forward" turns 180 deg per reversal.
     """
     from sim.sense.imu import ImuConfig
     from sim.sense.rangefinder import RangefinderConfig

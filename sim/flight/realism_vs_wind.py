@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sweeps", type=int, default=None, help="fly only the first N sweeps (default: all 25)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--heading", choices=("fixed", "nose_forward"), default="fixed",
+    ap.add_argument("--heading", choices=("fixed", "nose-forward"), default="fixed",
                     help="yaw on the sweeps (the scenarios' default is fixed)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)

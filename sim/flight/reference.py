@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.plan.heading import DEFAULT_HEADING, Heading, check_heading
 from sim.plan.survey_plan import SurveyPlan
 
 
@@ -71,7 +72,7 @@ class ReferencePath:
     segments: tuple[Segment, ...]
     height_agl: float  # [m]
     speed: float  # along-track speed on the sweeps [m/s]
-    heading: str  # "nose_forward" (turns 180 deg between sweeps) or "fixed"
+    heading: Heading  # "fixed" or "nose-forward" (turns 180 deg between sweeps), sim.plan.heading
 
     @property
     def duration(self) -> float:
@@ -137,7 +138,7 @@ def _const(c: float) -> np.ndarray:
     return np.array([c, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 
-def sweep_heading(direction: int, heading: str) -> float:
+def sweep_heading(direction: int, heading: Heading) -> float:
     """Heading [rad] on a sweep: nose along the flight direction (+y: pi/2, -y: -pi/2) or fixed at pi/2."""
     if heading == "fixed":
         return math.pi / 2
@@ -145,13 +146,13 @@ def sweep_heading(direction: int, heading: str) -> float:
 
 
 def build_reference(plan: SurveyPlan, *, accel_max: float = 0.5, hold_start: float = 3.0,
-                    hold_end: float = 1.0, heading: str = "nose_forward",
+                    hold_end: float = 1.0, heading: Heading = DEFAULT_HEADING,
                     yaw_rate_max: float = 1.0) -> ReferencePath:
     """Reference path flying every sweep of `plan` in order (accel_max [m/s^2], holds [s], yaw rate [rad/s]).
 
-    heading "nose_forward" flies every sweep nose first (the vehicle turns 180 deg in each turn, through the
+    heading "nose-forward" flies every sweep nose first (the vehicle turns 180 deg in each turn, through the
     heading of the across-track step, on a minimum-jerk yaw profile whose peak rate is <= yaw_rate_max; the
-    turn lasts the longer of the position and the yaw transition); "fixed" keeps the nose towards +y.
+    turn lasts the longer of the position and the yaw transition); "fixed" (the default) keeps the nose towards +y.
     """
     if not plan.sweeps:
         raise ValueError("SurveyPlan has no sweeps")
@@ -159,8 +160,7 @@ def build_reference(plan: SurveyPlan, *, accel_max: float = 0.5, hold_start: flo
         raise ValueError(f"plan speed and height_agl must be > 0, got {plan.speed}, {plan.height_agl}")
     if accel_max <= 0 or yaw_rate_max <= 0:
         raise ValueError(f"accel_max and yaw_rate_max must be > 0, got {accel_max}, {yaw_rate_max}")
-    if heading not in ("nose_forward", "fixed"):
-        raise ValueError(f"heading must be 'nose_forward' or 'fixed', got {heading!r}")
+    check_heading(heading)
     v = plan.speed
     segs: list[Segment] = []
     t = 0.0

@@ -25,6 +25,7 @@ from sim.flight.estimator import EstimatorConfig, StateEstimator, quat_to_rot
 from sim.flight.flight_log import FlightLog
 from sim.flight.mjcf import build_model
 from sim.flight.reference import build_reference
+from sim.plan.heading import DEFAULT_HEADING, Heading
 from sim.plan.survey_plan import SurveyPlan
 
 
@@ -89,7 +90,7 @@ class FlightSimulator:
                  estimator: EstimatorConfig | None = None, control_rate_hz: float = 100.0,
                  log_rate_hz: float = 50.0, rangefinder_rate_hz: float = 50.0, physics_dt: float = 0.002,
                  integrator: str = "implicitfast", fly_on_truth: bool = False, accel_max: float = 0.5,
-                 accel_lead: float = 0.15, align_time: float = 5.0, heading: str = "nose_forward",
+                 accel_lead: float = 0.15, align_time: float = 5.0, heading: Heading = DEFAULT_HEADING,
                  hold_start: float = 3.0) -> None:
         if control_rate_hz <= 0 or log_rate_hz <= 0 or rangefinder_rate_hz <= 0:
             raise ValueError("control, log and rangefinder rates must be > 0 Hz")

@@ -16,6 +16,7 @@ from gprsar.radar.array_presets import array_preset
 from sim.plan.battery import SEED001_LIKE_BATTERY, flight_energy_wh
 from sim.plan.flight_time import FlightTimeModel, mission_time
 from sim.plan.geodesy import DEFAULT_HOME, GeoPoint
+from sim.plan.heading import DEFAULT_HEADING, HEADINGS
 from sim.plan.mission_items import flight_indices, mission_commands, mission_item_int_messages, messages_to_json
 from sim.plan.qgc_plan import write_qgc_plans
 from sim.plan.sweep_patterns import parse_area, plan_survey
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-battery", action="store_true", help="one flight, no energy split")
     ap.add_argument("--home", default=None, help="home 'lat,lon[,alt]' (default 40.65,-3.70,700)")
     ap.add_argument("--altitude-frame", choices=("relative", "terrain"), default="relative")
-    ap.add_argument("--heading", choices=("fixed", "nose-forward"), default="fixed",
+    ap.add_argument("--heading", choices=HEADINGS, default=DEFAULT_HEADING,
                     help="yaw on the sweeps (as the scenarios' [flight] heading; default fixed)")
     ap.add_argument("--out", default=None, help="QGC .plan to write (<stem>_flight<k>.plan per flight if several)")
     ap.add_argument("--mission-items", default=None, help="MAVLink MISSION_ITEM_INT JSON to write")

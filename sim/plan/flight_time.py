@@ -6,7 +6,8 @@ turn between consecutive sweeps on a quintic per axis (position and velocity mat
 acceleration, shortest duration whose peak acceleration on each axis is <= a_max), after the last sweep
 decelerate to a stop v^2/a_max further on and hold `hold_end`. The twin searches that duration on a 2 % grid;
 here it is solved to 0.1 %, so the twin's times are the same or up to ~2 % longer per transition. Flying
-nose-forward (the default, as the twin), each reversal also turns the heading by 180 deg on a minimum-jerk yaw
+nose-forward (`heading`, default "fixed" as everywhere: sim.plan.heading), each reversal also turns the heading by
+180 deg on a minimum-jerk yaw
 profile of peak rate <= yaw_rate_max, so a turn lasts at least 1.875 pi / yaw_rate_max (5.9 s at 1 rad/s).
 `SurveyPlan.turn_radius` is not used (the twin does not use it either).
 
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.plan.heading import DEFAULT_HEADING, Heading, check_heading
 from sim.plan.survey_plan import Sweep, SurveyPlan
 
 
@@ -38,12 +40,11 @@ class FlightTimeModel:
     descent_rate: float = 0.5  # landing vertical speed [m/s]
     transit_speed: float = 2.0  # horizontal speed home <-> survey [m/s]
     home_enu: tuple[float, float] = (0.0, 0.0)  # take-off / landing point (x, y) [m]
-    heading: str = "nose-forward"  # "nose-forward" (turns 180 deg at each reversal) or "fixed"
+    heading: Heading = DEFAULT_HEADING  # "fixed" or "nose-forward" (turns 180 deg at each reversal)
     yaw_rate_max: float = 1.0  # peak yaw rate of the heading reversal [rad/s] (twin's default)
 
     def __post_init__(self) -> None:
-        if self.heading not in ("nose-forward", "fixed"):
-            raise ValueError(f"FlightTimeModel.heading must be 'nose-forward' or 'fixed', got {self.heading!r}")
+        check_heading(self.heading)
         for name in ("accel_max", "climb_rate", "descent_rate", "transit_speed", "yaw_rate_max"):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:

@@ -11,9 +11,9 @@ over sloped ground, but the autopilot needs terrain data or a rangefinder-based 
 The non-INT frame numbers are used with MISSION_ITEM_INT as MAVLink recommends (the *_INT frames are
 deprecated).
 
-Heading (NAV_WAYPOINT param 4, degrees clockwise from north): nose-forward by default (0 on forward sweeps,
-heading +y = north; 180 on backward ones), matching the CMP-order flip of sim.plan.sweep_patterns; or a fixed
-yaw (`heading="fixed"`).
+Heading (NAV_WAYPOINT param 4, degrees clockwise from north): `heading="fixed"` (the default, sim.plan.heading)
+holds `fixed_yaw_deg` on every sweep; "nose-forward" gives 0 on forward sweeps (heading +y = north) and 180 on
+backward ones, matching the CMP-order flip of sim.plan.sweep_patterns.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import numpy as np
 from pymavlink import mavutil
 
 from sim.plan.geodesy import GeoPoint, enu_to_wgs84
+from sim.plan.heading import DEFAULT_HEADING, Heading, check_heading
 from sim.plan.survey_plan import SurveyPlan
 
 MAV = mavutil.mavlink
@@ -65,13 +66,12 @@ def flight_indices(plan: SurveyPlan) -> list[int]:
 
 def mission_commands(plan: SurveyPlan, home: GeoPoint, *, flight: int | None = None,
                      altitude_frame: str = "relative", acceptance_radius: float = 0.2,
-                     heading: str = "nose-forward", fixed_yaw_deg: float = 0.0,
+                     heading: Heading = DEFAULT_HEADING, fixed_yaw_deg: float = 0.0,
                      end: str = "rtl") -> list[MissionCommand]:
     """Mission commands of battery flight `flight` (None: the only flight of the plan); units m, deg, m/s."""
     if altitude_frame not in ALTITUDE_FRAMES:
         raise ValueError(f"altitude_frame must be one of {sorted(ALTITUDE_FRAMES)}, got {altitude_frame!r}")
-    if heading not in ("nose-forward", "fixed"):
-        raise ValueError(f"heading must be 'nose-forward' or 'fixed', got {heading!r}")
+    check_heading(heading)
     if end not in ("rtl", "land"):
         raise ValueError(f"end must be 'rtl' or 'land', got {end!r}")
     if not acceptance_radius > 0:
