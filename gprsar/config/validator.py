@@ -302,21 +302,17 @@ def valid(*values: Any) -> bool:
 
 
 def describe(value: Any) -> str:
-    """A short readable description of a TOML value for 'found ...'."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
+    """A short readable description of a TOML value for 'found ...' (short numbers, else its TOML literal)."""
     if isinstance(value, float):
         return _num(value)
     if isinstance(value, str):
         return f"the string {toml_literal(value)}"
     if isinstance(value, dict):
         return "a table"
-    if isinstance(value, list):
-        if len(value) <= 6 and all(isinstance(v, (int, float, str, bool)) for v in value):
-            return "[" + ", ".join(toml_literal(v) for v in value) + "]"
+    if isinstance(value, list) and not (len(value) <= 6 and all(isinstance(v, (int, float, str)) for v in value)):
         return f"an array of {len(value)} item(s)"
+    if isinstance(value, (int, list)):  # bool is an int
+        return toml_literal(value)
     return type(value).__name__
 
 
