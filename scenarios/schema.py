@@ -9,7 +9,6 @@ the same checks. All problems of a file are reported together in one ConfigError
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 from typing import Any, Mapping, get_args
 
@@ -35,6 +34,7 @@ from gprsar.config.validator import (
     fmt,
     read_toml,
     spec_markdown,
+    toml_text,
     valid,
 )
 from gprsar.detect.detection import DetectionConfig
@@ -55,8 +55,9 @@ from scenarios.model import (
     WindSettings,
 )
 from scenarios.overrides import apply_overrides
+from sim.plan.heading import DEFAULT_HEADING, HEADINGS
+from sim.plan.sweep_patterns import SCHEME_DOC, SCHEME_PATTERN, parse_scheme
 
-SCHEME_RE = r"(U|3X)-(\d+(?:\.\d+)?)"
 DEFAULT_SCHEME = {"array-3x4": "U-20", "single-1x2": "U-5"}  # seed 001 (U-20 flown), seed 000 (5 cm sweeps)
 DEFAULT_SPEED = {"array-3x4": 0.5, "single-1x2": 0.75}  # [m/s]; seed 000 flew 0.75 m/s
 DEFAULT_MASK_ACROSS = {"array-3x4": 1.0, "single-1x2": 2.0}  # [m] seed 001 mask 2 m x 1 m, seed 000 2 m x 2 m
@@ -71,8 +72,8 @@ AREA_REQUIRED = Table("area", AREA.entries, AREA.doc, required=True)
 FLIGHT = Table("flight", (
     Field("scheme", "str", "scanning scheme: U-<dx> uniform sweeps dx apart, 3X-<dx> triples of sweeps "
           "lambda_min/2 apart repeated every dx (dx in cm)", default=None,
-          default_doc="`\"U-20\"` (array-3x4), `\"U-5\"` (single-1x2)", pattern=SCHEME_RE,
-          pattern_doc="\"U-<dx cm>\" or \"3X-<dx cm>\", e.g. \"U-20\", \"3X-40\""),
+          default_doc="`\"U-20\"` (array-3x4), `\"U-5\"` (single-1x2)", pattern=SCHEME_PATTERN,
+          pattern_doc=SCHEME_DOC),
     Field("height_agl", "float", "planned height of the array above ground", "m", default=1.5, gt=0.0, le=20.0),
     Field("speed", "float", "along-track speed on the sweeps", "m/s", default=None,
           default_doc="`0.5` (array-3x4), `0.75` (single-1x2)", gt=0.0, le=10.0),
@@ -93,8 +94,8 @@ FLIGHT = Table("flight", (
     Field("home_alt", "float", "altitude of the local ENU origin above mean sea level", "m", default=700.0,
           ge=-500.0, le=9000.0),
     Field("heading", "str", "yaw on the sweeps: fixed (the nose keeps one direction, the drone flies forward and "
-          "backward) or nose-forward (it turns 180 deg at every reversal)", default="fixed",
-          choices=("fixed", "nose-forward")),
+          "backward) or nose-forward (it turns 180 deg at every reversal)", default=DEFAULT_HEADING,
+          choices=HEADINGS),
     Field("plan_file", "str", "fly this QGroundControl .plan (path relative to the scenario file) instead of "
           "planning the scheme; its sweeps are moved into this scenario's ENU frame through the two home points",
           default=None, default_doc="none: plan `scheme` over the area"),
@@ -221,14 +222,6 @@ SCENARIO = Table("", (NAME, DESCRIPTION, SEED, AREA_REQUIRED) + SCENE_SECTIONS
                  + (FLIGHT, WIND, SENSORS, PROCESSING, SCORING))
 
 
-def parse_scheme(scheme: str) -> tuple[str, float]:
-    """Split a scheme name such as "3X-40" into its kind ("U" or "3X") and dx [m]."""
-    m = re.fullmatch(SCHEME_RE, scheme)
-    if m is None:
-        raise ValueError(f"bad scheme {scheme!r}; expected \"U-<dx cm>\" or \"3X-<dx cm>\", e.g. \"U-20\"")
-    return m.group(1), float(m.group(2)) / 100.0
-
-
 def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Read, override, validate and build one scenario file; raise ConfigError listing every problem."""
     raw, text = read_toml(path)
@@ -298,7 +291,7 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
 
 def scenario_to_toml(s: Scenario) -> str:
     """The scenario as TOML text with every key explicit."""
-    return _toml_text(scenario_to_dict(s))
+    return toml_text(scenario_to_dict(s))
 
 
 def scenario_reference_markdown() -> str:
@@ -316,8 +309,6 @@ def _check_scenario(c: dict[str, Any], report: Report) -> None:
         fl["speed"] = DEFAULT_SPEED[array]
     if pr["mask_across"] is None:
         pr["mask_across"] = DEFAULT_MASK_ACROSS[array]
-    if valid(fl["scheme"]) and parse_scheme(fl["scheme"])[1] <= 0.0:
-        report.add("flight.scheme", "a scheme whose dx is > 0 cm", describe(fl["scheme"]))
     layers = c["soil"]["layers"]
     if pr["eps_r"] is None:
         top = layers[0] if layers else {"eps_r": 4.0, "water_content": None}
@@ -389,52 +380,8 @@ def _build(c: dict[str, Any], path: Path) -> Scenario:
     )
 
 
-def _toml_text(data: dict[str, Any]) -> str:
-    """TOML text of a dict of scalars, arrays of scalars, tables and arrays of tables."""
-    lines: list[str] = []
-    _emit_table(data, "", lines)
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def _emit_table(d: dict[str, Any], path: str, lines: list[str]) -> None:
-    scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and not _is_table_array(v)}
-    if path and scalars:
-        lines += ["", f"[{path}]"]
-    for k, v in scalars.items():
-        lines.append(f"{k} = {_literal(v)}")
-    for k, v in d.items():
-        sub = f"{path}.{k}" if path else k
-        if isinstance(v, dict):
-            _emit_table(v, sub, lines)
-        elif _is_table_array(v):
-            for item in v:
-                flat = {kk: vv for kk, vv in item.items() if not isinstance(vv, dict) and not _is_table_array(vv)}
-                lines += ["", f"[[{sub}]]"] + [f"{kk} = {_literal(vv)}" for kk, vv in flat.items()]
-
-
-def _is_table_array(v: Any) -> bool:
-    return isinstance(v, list) and len(v) > 0 and all(isinstance(x, dict) for x in v)
-
-
-def _literal(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        short = fmt(v)  # 1.5e9 rather than 1500000000.0 where that is exact
-        return short if "e" in short and float(short) == v else repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_literal(x) for x in v) + "]"
-    raise ValueError(f"cannot write {type(v).__name__} value {v!r} as TOML")
-
-
 if __name__ == "__main__":
     print(scenario_reference_markdown())
 
-__all__ = ["ConfigError", "SCENARIO", "load_scenario", "parse_scheme", "scenario_to_dict", "scenario_to_toml",
+__all__ = ["ConfigError", "SCENARIO", "load_scenario", "scenario_to_dict", "scenario_to_toml",
            "scenario_reference_markdown"]

@@ -1,6 +1,8 @@
 """U-dx / 3X-dx sweep patterns (seed 001 Sec. II-C, Table I counts) and the flight-time model."""
 
 import math
+from pathlib import Path
+from typing import get_args
 
 import numpy as np
 import pytest
@@ -9,6 +11,7 @@ from gprsar.radar.array_presets import array_preset
 from gprsar.scene import C0
 from sim.plan.flight_time import (FlightTimeModel, mission_time, quintic_peak_accel, trapezoid_time,
                                   transition_duration)
+from sim.plan.heading import DEFAULT_HEADING, HEADINGS, Heading, check_heading
 from sim.plan.survey_plan import Sweep, SurveyPlan
 from sim.plan.sweep_patterns import (cmp_offsets_across, parse_area, parse_scheme, plan_survey,
                                      sweep_count_edge_to_edge)
@@ -18,17 +21,40 @@ DOMAIN = (-0.4, 0.4, -0.4, 0.4)  # seed 001 Sec. IV: 0.8 m x 0.8 m
 LAM_HALF = C0 / 3e9 / 2
 
 
-@pytest.mark.parametrize("text, kind, dx", [("U-20", "U", 0.20), ("3X-40", "3X", 0.40), ("3x-80", "3X", 0.80),
-                                            ("U-5", "U", 0.05), (" U-12.5cm ", "U", 0.125)])
+# The scheme grammar, in one place: the planner's parser and the scenario schema's flight.scheme check must
+# accept and reject exactly the same strings.
+GOOD_SCHEMES = [("U-20", "U", 0.20), ("3X-40", "3X", 0.40), ("3x-80", "3X", 0.80), ("u-20", "U", 0.20),
+                ("U-5", "U", 0.05), ("U-2.5", "U", 0.025), (" U-12.5cm ", "U", 0.125), ("U-20 cm", "U", 0.20),
+                ("3X-40CM", "3X", 0.40), ("U-0.5", "U", 0.005), ("U-007", "U", 0.07), ("U-10.0", "U", 0.10)]
+BAD_SCHEMES = ["U20", "Y-20", "X-20", "Z-9", "U-0", "U-0.0", "U-00", "3X-0 cm", "", "U--5", "3X-", "U-20m",
+               "2X-40", "U-.5", "U-5.", "U - 20", "U-+20", "U-20 mm", "U-20 cm cm", "U-2e1", "U-\u0662\u0660"]
+
+
+@pytest.mark.parametrize("text, kind, dx", GOOD_SCHEMES)
 def test_parse_scheme_good(text, kind, dx):
     k, d = parse_scheme(text)
-    assert k == kind and d == pytest.approx(dx)
+    assert k == kind and d == pytest.approx(dx, rel=1e-15)
 
 
-@pytest.mark.parametrize("text", ["U20", "Y-20", "U-0", "", "U--5", "3X-", "U-20m", "2X-40"])
+@pytest.mark.parametrize("text", BAD_SCHEMES)
 def test_parse_scheme_bad(text):
     with pytest.raises(ValueError, match="scheme"):
         parse_scheme(text)
+
+
+def test_scenario_schema_accepts_exactly_the_parser_grammar():
+    from gprsar.config.validator import ConfigError
+    from scenarios.schema import load_scenario
+
+    minimal = Path(__file__).resolve().parents[1] / "scenarios" / "examples" / "minimal.toml"
+    for text, kind, dx in GOOD_SCHEMES:
+        f = load_scenario(minimal, {"SCHEME": text}).flight
+        assert (f.scheme, f.scheme_kind, f.dx) == (text, kind, parse_scheme(text)[1])
+    for text in BAD_SCHEMES:
+        with pytest.raises(ConfigError) as e:
+            load_scenario(minimal, {"SCHEME": text})
+        assert [p.path for p in e.value.problems] == ["flight.scheme"], text
+        assert "dx > 0" in e.value.problems[0].expected
 
 
 def test_parse_scheme_not_a_string():
@@ -223,10 +249,26 @@ def test_flight_time_matches_flight_twin():
 
     plan = plan_survey((0.0, 1.2, 0.0, 4.0), "3X-40", A3X4, 1.5, 0.5)
     # the twin picks transition durations on a 2 % grid, never shorter than the exact minimum
-    for twin_heading, heading in (("nose_forward", "nose-forward"), ("fixed", "fixed")):
-        path = build_reference(plan, heading=twin_heading)
-        dur = path.duration() if callable(path.duration) else path.duration
-        assert mission_time(plan, FlightTimeModel(heading=heading)).total_s == pytest.approx(dur, rel=0.02)
+    for heading in HEADINGS:  # one spelling for the planner and the twin
+        path = build_reference(plan, heading=heading)
+        assert path.heading == heading
+        assert mission_time(plan, FlightTimeModel(heading=heading)).total_s == pytest.approx(path.duration, rel=0.02)
+    # and one default: both model the same heading when none is given
+    assert build_reference(plan).heading == FlightTimeModel().heading == DEFAULT_HEADING == "fixed"
+    assert mission_time(plan, FlightTimeModel()).total_s == pytest.approx(build_reference(plan).duration, rel=0.02)
+
+
+def test_heading_literal_default_and_check():
+    from scenarios.schema import FLIGHT
+
+    assert HEADINGS == get_args(Heading) == ("fixed", "nose-forward")
+    assert FLIGHT.entry("heading").choices == HEADINGS and FLIGHT.entry("heading").default == DEFAULT_HEADING
+    assert [check_heading(h) for h in HEADINGS] == list(HEADINGS)
+    for bad in ("nose_forward", "Fixed", "sideways", ""):
+        with pytest.raises(ValueError, match="heading must be one of 'fixed', 'nose-forward'"):
+            check_heading(bad)
+        with pytest.raises(ValueError, match="heading"):
+            FlightTimeModel(heading=bad)
 
 
 def test_flight_time_model_bad_input():
