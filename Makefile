@@ -60,7 +60,7 @@ plan: $(STAMP) ## plan a survey: [SCHEME=U-20] [AREA=4.5x12] [ARRAY=array-3x4] -
 		--out runs/plan/survey.plan --mission-items runs/plan/mission_items.json
 
 coverage: $(STAMP) ## samples per cell: [SCHEME=U-40] [AREA=0.8x0.8] or DATASET=runs/x/dataset.h5
-	$(PY) -m sim.coverage $(if $(DATASET),--dataset $(DATASET),--scheme $(or $(SCHEME),U-40) --area $(or $(AREA),0.8x0.8) --step 0.02) --json
+	$(PY) -m scenarios.coverage $(if $(DATASET),--dataset $(DATASET),--scheme $(or $(SCHEME),U-40) --area $(or $(AREA),0.8x0.8) --step 0.02) --json
 
 realism: $(STAMP) ## flight-path realism (AGL std, cross-track, tilt) of the U-20 mission vs wind
 	$(PY) -m sim.flight.realism_vs_wind

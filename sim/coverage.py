@@ -30,23 +30,20 @@ points (3X-80 most), so tests hold means to 5 %, coverage to 5 points and std to
 "fixed" (sim.plan.heading) means and sweeps are the same and std / coverage move within that spread (U-40
 0.90 / 52.2 %, 3X-80 0.97 / 75.1 %, 3X-40 1.24 / 97.6 %, U-20 unchanged).
 
-CLI: python -m sim.coverage --scheme U-40 --area 0.8x0.8 --step 0.02 --json
-     python -m sim.coverage --dataset runs/x/dataset.h5 [--area ...] --json [--png map.png]
+CLI (scenarios/coverage.py, which also draws the map): python -m scenarios.coverage --scheme U-40 --area 0.8x0.8
+--step 0.02 --json, or --dataset runs/x/dataset.h5 [--area ...] --json [--png map.png]
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from gprsar.radar.array_presets import ArrayGeometry, array_preset
 from gprsar.radar.sampling_criterion import sampling_interval
-from sim.plan.heading import DEFAULT_HEADING, HEADINGS, Heading, check_heading
+from sim.plan.heading import DEFAULT_HEADING, Heading, check_heading
 from sim.plan.survey_plan import SurveyPlan
 from sim.plan.sweep_patterns import F_MAX_DEFAULT, cmp_offsets_across, lambda_min, parse_area, plan_survey
 
@@ -206,133 +203,25 @@ def theoretical_plan(scheme: str, area: tuple[float, float, float, float], geome
 def dataset_positions(path: str | Path, *, include_off_sweep: bool = False):
     """(CMP positions [M, 2] m, sweep index [M] or None, area or None) of a flown dataset.h5.
 
-    Reads only /scans/tx_pos, rx_pos, flags, sweep and the root attrs with h5py (gprsar/DATASET.md layout),
-    not the A-scans, so large datasets are cheap to analyse; rows past `n_scans_complete` are ignored and
-    scans flagged OFF_SWEEP are dropped unless include_off_sweep.
+    Reads the complete rows' positions, flags and sweep through the dataset reader
+    (`gprsar.io.dataset.read_scan_positions`, the format's one owner), not the A-scans, so large datasets are
+    cheap to analyse; scans flagged OFF_SWEEP are dropped unless include_off_sweep.
     """
-    import h5py
-
+    from gprsar.io.dataset import read_scan_positions
     from gprsar.io.flags import OFF_SWEEP
 
     p = Path(path)
     if not p.exists():
         raise ValueError(f"dataset {p} does not exist")
-    try:
-        f = h5py.File(p, "r")
-    except OSError as e:
-        raise ValueError(f"{p} is not a readable HDF5 file: {e}") from None
-    with f:
-        fmt = f.attrs.get("format")
-        if fmt is not None and (fmt.decode() if isinstance(fmt, bytes) else str(fmt)) != "gprsar-dataset":
-            raise ValueError(f"{p}: root attribute format is {fmt!r}, expected 'gprsar-dataset'")
-        if "scans" not in f or "tx_pos" not in f["scans"] or "rx_pos" not in f["scans"]:
-            raise ValueError(f"{p} has no /scans/tx_pos and /scans/rx_pos")
-        sc = f["scans"]
-        n = sc["tx_pos"].shape[0]
-        if "n_scans_complete" in f.attrs:
-            n = min(n, int(f.attrs["n_scans_complete"]))
-        tx, rx = sc["tx_pos"][:n], sc["rx_pos"][:n]
-        if tx.ndim != 2 or tx.shape[1] != 3 or rx.shape != tx.shape:
-            raise ValueError(f"{p}: /scans/tx_pos and rx_pos must both be [N, 3], got {tx.shape}, {rx.shape}")
-        flags = sc["flags"][:n] if "flags" in sc else None
-        sweep = sc["sweep"][:n] if "sweep" in sc else None
-        area = f.attrs.get("area")
-    cmp_xy = 0.5 * (np.asarray(tx)[:, :2] + np.asarray(rx)[:, :2])
+    geo = read_scan_positions(p)
+    cmp_xy = 0.5 * (geo.tx_pos[:, :2] + geo.rx_pos[:, :2])
     keep = np.all(np.isfinite(cmp_xy), axis=1)
-    if flags is not None and not include_off_sweep:
-        keep &= (np.asarray(flags, dtype=np.uint8) & OFF_SWEEP) == 0
+    if not include_off_sweep:
+        keep &= (geo.flags & OFF_SWEEP) == 0
+    area = geo.attrs.get("area")
     if area is not None:
         area = tuple(float(v) for v in np.asarray(area).ravel())
         if len(area) != 4:
             raise ValueError(f"{p}: root attribute area must be [x_min, x_max, y_min, y_max], got {area}")
-    sw = None if sweep is None else np.asarray(sweep)[keep]
+    sw = None if geo.sweep is None else geo.sweep[keep]
     return cmp_xy[keep], sw, area
-
-
-def plot_coverage_map(counts: np.ndarray, area: tuple[float, float, float, float], path: str | Path, *,
-                      cell_along: float, cell_across: float, title: str = "") -> Path:
-    """PNG of samples per cell (left) and sampled cells (right); matplotlib Agg."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ex, ey = cell_edges(area, cell_along, cell_across)
-    fig, axs = plt.subplots(1, 2, figsize=(10, 5), constrained_layout=True)
-    im = axs[0].pcolormesh(ex, ey, counts.T, cmap="viridis", shading="flat")
-    fig.colorbar(im, ax=axs[0], label="samples per cell")
-    axs[1].pcolormesh(ex, ey, (counts.T > 0).astype(float), cmap="cividis", shading="flat", vmin=0, vmax=1)
-    for ax, t in zip(axs, ("samples per cell", "sampled cells")):
-        x0, x1, y0, y1 = area
-        ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], "w-", lw=1.5)
-        ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], "k--", lw=1.0)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x across-track [m]")
-        ax.set_ylabel("y along-track [m]")
-        ax.set_title(f"{title} {t}".strip())
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    """CLI entry point: print the coverage statistics of a scheme or of a flown dataset."""
-    ap = argparse.ArgumentParser(prog="python -m sim.coverage", description=__doc__.split("\n")[0])
-    ap.add_argument("--scheme", help="U-dx or 3X-dx (dx in cm), e.g. U-20")
-    ap.add_argument("--area", help="'WxL' (from the ENU origin) or 'x_min,x_max,y_min,y_max' [m]")
-    ap.add_argument("--array", default="array-3x4", help="array preset (array-3x4, single-1x2)")
-    ap.add_argument("--height", type=float, default=1.5, help="height above ground [m]")
-    ap.add_argument("--speed", type=float, default=0.5, help="sweep speed [m/s]")
-    ap.add_argument("--step", type=float, default=None,
-                    help="along-track trigger spacing [m] (default speed x step duration)")
-    ap.add_argument("--cell", choices=("criterion", "nyquist"), default="criterion")
-    ap.add_argument("--f-max", type=float, default=F_MAX_DEFAULT, help="highest processed frequency [Hz]")
-    ap.add_argument("--heading", choices=HEADINGS, default=DEFAULT_HEADING, help="yaw on the sweeps")
-    ap.add_argument("--dataset", help="analyse the flown positions of this dataset.h5 instead of a scheme")
-    ap.add_argument("--include-off-sweep", action="store_true", help="keep scans flagged OFF_SWEEP (dataset)")
-    ap.add_argument("--png", help="write the samples-per-cell map to this PNG")
-    ap.add_argument("--json", action="store_true", help="print exactly one JSON object")
-    args = ap.parse_args(argv)
-    try:
-        area = parse_area(args.area) if args.area else None
-        along, across = cell_sizes(args.cell, f_max=args.f_max, height=args.height)
-        if args.dataset:
-            pos, sw, ds_area = dataset_positions(args.dataset, include_off_sweep=args.include_off_sweep)
-            area = area or ds_area
-            if area is None:
-                raise ValueError("the dataset has no 'area' attribute; pass --area")
-            stats = coverage_stats(pos, area, along, across, sweep_ids=sw)
-            stats["scheme"] = args.scheme or "flown"
-            stats["dataset"] = str(args.dataset)
-        else:
-            if not args.scheme or area is None:
-                raise ValueError("give --scheme and --area (or --dataset)")
-            geometry = array_preset(args.array)
-            plan = theoretical_plan(args.scheme, area, geometry, height=args.height, speed=args.speed,
-                                    cell=args.cell, f_max=args.f_max)
-            pos, sw, _ = measurement_positions(plan, geometry, step=args.step, heading=args.heading)
-            stats = coverage_stats(pos, area, along, across, sweep_ids=sw)
-            stats["scheme"] = plan.scheme
-            stats["array"] = args.array
-            stats["step"] = float(args.step if args.step is not None else plan.speed * geometry.step_duration)
-        stats["area"] = list(area)
-        if args.png:
-            counts = samples_per_cell_map(pos, area, along, across)
-            plot_coverage_map(counts, area, args.png, cell_along=along, cell_across=across, title=stats["scheme"])
-            stats["png"] = str(args.png)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    if args.json:
-        print(json.dumps(stats))
-    else:
-        print(f"{stats['scheme']}: samples/cell mean {stats['samples_per_cell_mean']:.2f} "
-              f"std {stats['samples_per_cell_std']:.2f}, coverage {stats['coverage_pct']:.2f} %, "
-              f"sweeps {stats['sweeps']}, grid {stats['grid_shape'][0]} x {stats['grid_shape'][1]} cells of "
-              f"{100 * stats['pitch_across']:.2f} cm x {100 * stats['pitch_along']:.2f} cm (across x along)")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -9,10 +9,12 @@ import h5py
 import numpy as np
 import pytest
 
+from gprsar.io.dataset import write_dataset
+from gprsar.io.records import ScanRecords
 from gprsar.radar.array_presets import array_preset
 from gprsar.scene import C0
-from sim.coverage import (cell_edges, cell_sizes, coverage_stats, measurement_positions, plan_coverage,
-                          plot_coverage_map, samples_per_cell_map, theoretical_plan)
+from sim.coverage import (cell_edges, cell_sizes, coverage_stats, dataset_positions, measurement_positions,
+                          plan_coverage, samples_per_cell_map, theoretical_plan)
 from sim.plan.sweep_patterns import cmp_offsets_across, plan_survey
 
 A3X4 = array_preset("array-3x4")
@@ -142,7 +144,7 @@ def test_table3_trend_on_perturbed_positions(seed):
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "sim.coverage", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "scenarios.coverage", *args], capture_output=True, text=True,
                           cwd=ROOT, timeout=120)
 
 
@@ -163,6 +165,16 @@ def test_cli_bad_scheme():
     assert r.returncode == 2 and "scheme" in r.stderr and r.stdout == ""
 
 
+def _records(tx, rx, flags, sweep, attrs):
+    """Scans at the given antenna positions, written by the project's writer (no A-scan content needed)."""
+    n = len(tx)
+    return ScanRecords(samples=np.zeros((n, 4), np.float32), time=np.arange(n, dtype=float),
+                       channel=np.zeros(n, np.int16), tx_pos=tx, rx_pos=rx, flags=flags,
+                       channels=np.array([[0, 0]], np.int16), tx_offset_body=np.zeros((1, 3)),
+                       rx_offset_body=np.zeros((1, 3)), dt=1e-10, t0=0.0, f_min=1e9, f_max=3e9, sweep=sweep,
+                       attrs=attrs)
+
+
 def test_cli_dataset(tmp_path):
     # a flown dataset: the theoretical U-20 positions with a TX/RX pair around each CMP, one row per scan
     area = (0.0, 1.0, 0.0, 2.0)
@@ -174,13 +186,7 @@ def test_cli_dataset(tmp_path):
     flags = np.zeros(n, dtype=np.uint8)
     flags[:10] = 1 << 6  # OFF_SWEEP: dropped
     path = tmp_path / "dataset.h5"
-    with h5py.File(path, "w") as f:
-        f.attrs["format"] = "gprsar-dataset"
-        f.attrs["area"] = np.array(area)
-        g = f.create_group("scans")
-        g["tx_pos"], g["rx_pos"], g["flags"] = tx, rx, flags
-        g["channel"] = np.zeros(n, dtype=np.int16)
-        g["sweep"] = sw.astype(np.int32)
+    write_dataset(path, _records(tx, rx, flags, sw.astype(np.int32), {"area": np.array(area)}))
     r = _run("--dataset", str(path), "--json", "--png", str(tmp_path / "map.png"))
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
@@ -190,48 +196,28 @@ def test_cli_dataset(tmp_path):
     assert (tmp_path / "map.png").stat().st_size > 1000
 
 
-def test_plot_coverage_map(tmp_path):
-    plan = theoretical_plan("3X-40", DOMAIN, A3X4)
-    pos, _, _ = measurement_positions(plan, A3X4, step=0.02)
-    along, across = cell_sizes()
-    counts = samples_per_cell_map(pos, DOMAIN, along, across)
-    out = plot_coverage_map(counts, DOMAIN, tmp_path / "c.png", cell_along=along, cell_across=across, title="3X-40")
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
 def test_dataset_written_by_project_writer(tmp_path):
-    import gprsar.io.dataset as ds
-    from gprsar.io.records import ScanRecords
-    from sim.coverage import dataset_positions
-
     rng = np.random.default_rng(2)
     n = 50
-    rec = ScanRecords(samples=np.zeros((n, 8), np.float32), time=np.arange(n, dtype=float),
-                      channel=np.zeros(n, np.int16), tx_pos=rng.uniform(0, 1, (n, 3)),
-                      rx_pos=rng.uniform(0, 1, (n, 3)), flags=np.zeros(n, np.uint8),
-                      channels=np.array([[0, 0]], np.int16), tx_offset_body=np.zeros((1, 3)),
-                      rx_offset_body=np.zeros((1, 3)), dt=1e-10, t0=0.0, f_min=1e9, f_max=3e9,
-                      sweep=np.arange(n, dtype=np.int32) // 10, attrs={"area": np.array([0.0, 1.0, 0.0, 1.0])})
-    ds.write_dataset(tmp_path / "d.h5", rec)
+    rec = _records(rng.uniform(0, 1, (n, 3)), rng.uniform(0, 1, (n, 3)), np.zeros(n, np.uint8),
+                   np.arange(n, dtype=np.int32) // 10, {"area": np.array([0.0, 1.0, 0.0, 1.0])})
+    write_dataset(tmp_path / "d.h5", rec)
     pos, sw, area = dataset_positions(tmp_path / "d.h5")
     assert np.allclose(pos, 0.5 * (rec.tx_pos + rec.rx_pos)[:, :2])
     assert area == (0.0, 1.0, 0.0, 1.0) and np.array_equal(sw, rec.sweep)
 
 
 def test_dataset_errors(tmp_path):
-    from sim.coverage import dataset_positions
-
     with pytest.raises(ValueError, match="does not exist"):
         dataset_positions(tmp_path / "missing.h5")
     (tmp_path / "junk.h5").write_text("not hdf5")
     with pytest.raises(ValueError, match="HDF5"):
         dataset_positions(tmp_path / "junk.h5")
-    with h5py.File(tmp_path / "empty.h5", "w") as f:
+    with h5py.File(tmp_path / "empty.h5", "w") as f:  # a format attribute alone is no dataset
         f.attrs["format"] = "gprsar-dataset"
-    with pytest.raises(ValueError, match="tx_pos"):
+    with pytest.raises(ValueError, match="version"):
         dataset_positions(tmp_path / "empty.h5")
-    with h5py.File(tmp_path / "noarea.h5", "w") as f:
-        g = f.create_group("scans")
-        g["tx_pos"], g["rx_pos"] = np.zeros((3, 3)), np.zeros((3, 3))
+    write_dataset(tmp_path / "noarea.h5", _records(np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3, np.uint8),
+                                                   None, {}))
     r = _run("--dataset", str(tmp_path / "noarea.h5"), "--json")
     assert r.returncode == 2 and "--area" in r.stderr
