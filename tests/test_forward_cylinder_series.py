@@ -108,13 +108,13 @@ def _rod_echo(diameter: float, yaw_deg: float) -> np.ndarray:
 
 
 def test_synthesis_applies_the_exact_over_po_ratio_per_polarisation(monkeypatch):
-    import gprsar.forward.synthesize as synth
+    import gprsar.forward.synthesis_setup as synth_setup
 
     t = RICKER.t0 + RICKER.dt * np.arange(RICKER.n_samples)
     f = np.fft.rfftfreq(t.size, RICKER.dt)
     exact = {(d, yaw): _rod_echo(d, yaw) for d, yaw in ((0.04, 0.0), (0.04, 90.0), (0.4, 0.0))}
     # the same echoes with the series correction disabled (ratios forced to 1): plain PO
-    monkeypatch.setattr(synth, "correction_spectrum", lambda fr, a, n, pol: np.ones(np.shape(fr), complex))
+    monkeypatch.setattr(synth_setup, "correction_spectrum", lambda fr, a, n, pol: np.ones(np.shape(fr), complex))
     po = {key: _rod_echo(*key) for key in exact}
     # thin rod (ka ~ 1.5) along the polarisation (TM, yaw 0) and across it (TE, yaw 90): the synthesised echo is
     # the PO echo filtered by the series ratio of its polarisation

@@ -46,6 +46,7 @@ Units: with a unit-peak pulse, an echo's amplitude is reflection coefficient x p
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -55,28 +56,19 @@ import numpy as np
 import scipy.fft
 
 from gprsar.forward.antenna import VivaldiPattern
-from gprsar.forward.clutter import clutter_scatterers
-from gprsar.forward.cylinder_series import correction_spectrum
-from gprsar.forward.kernels import build_grid_hash, subsurface_kernel, surface_facets_kernel
-from gprsar.forward.layered_media import (attenuation_constant, fresnel_reflection, interface_echoes_kernel,
-                                          loss_tangent, propagation_constant, soil_arrays)
-from gprsar.forward.rough_surface import surface_grid
-from gprsar.forward.targets import ScattererSet, scene_target_scatterers
-from gprsar.forward.waveforms import mseq_code, mseq_modulate, pulse_max_frequency, pulse_spectrum, tukey_band
-from gprsar.frames import quat_to_matrix
+from gprsar.forward.kernels import subsurface_kernel, surface_facets_kernel
+from gprsar.forward.synthesis_setup import (DISPERSIVE_LOSS_TANGENT, FINE_DT_MAX, HASH_CELL,  # noqa: F401
+                                            MAX_LOSS_BINS, PAD_TIME, RING_DECAY, RING_N, SURFACE_FACETS_PER_LAMBDA,
+                                            SynthesisSetup, footprint_radius, setup_synthesis, specular_points,
+                                            subsurface_radius)
+from gprsar.forward.waveforms import mseq_modulate, tukey_band
 from gprsar.radar.array_presets import ArrayGeometry
 from gprsar.radar.config import RadarConfig
-from gprsar.scene import C0, Scene
+from gprsar.scene import Scene
+
+logger = logging.getLogger(__name__)
 
 CHUNK = 1024  # scans per chunk (divided by the loss bins); noise is seeded per chunk: independent of threads
-FINE_DT_MAX = 12.5e-12  # largest fine-grid step [s]
-PAD_TIME = 5e-9  # padding of the synthesis window on each side [s]
-HASH_CELL = 0.25  # grid-hash cell for subsurface scatterers [m]
-RING_N = 8
-DISPERSIVE_LOSS_TANGENT = 0.05  # above this (at f_min) subsurface echoes get per-frequency losses
-MAX_LOSS_BINS = 16
-SURFACE_FACETS_PER_LAMBDA = 3.0  # surface facet side = lambda_min / 3 (capped at half the correlation length)
-RING_DECAY = 0.55
 
 
 @dataclass
@@ -91,60 +83,40 @@ class SynthesisResult:
     info: dict = field(default_factory=dict)  # counts, noise rms, timings
 
 
-def specular_points(scene: Scene, tx: np.ndarray, rx: np.ndarray, iters: int = 12) -> tuple[np.ndarray, np.ndarray]:
-    """Specular points P [N, 3] on the terrain and its slopes g [N, 2] there (tangent-plane iteration)."""
-    p = 0.5 * (tx[:, :2] + rx[:, :2])
-    for _ in range(iters):
-        z0 = scene.terrain.height(p[:, 0], p[:, 1])
-        gx, gy = scene.terrain.gradient(p[:, 0], p[:, 1])
-        P0 = np.column_stack([p, z0])
-        n = np.column_stack([-gx, -gy, np.ones_like(gx)])
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        timg = tx - 2 * np.sum((tx - P0) * n, axis=1, keepdims=True) * n
-        d = rx - timg
-        s = -np.sum((timg - P0) * n, axis=1) / np.sum(d * n, axis=1)
-        pn = (timg + s[:, None] * d)[:, :2]
-        if np.max(np.abs(pn - p)) < 1e-10:
-            p = pn
-            break
-        p = pn
-    z0 = scene.terrain.height(p[:, 0], p[:, 1])
-    gx, gy = scene.terrain.gradient(p[:, 0], p[:, 1])
-    return np.column_stack([p, z0]), np.column_stack([gx, gy])
+@dataclass
+class ChunkBuffers:
+    """Fine-grid scratch series reused by every chunk: sp (pulse-convolved), sd (derivative-convolved)."""
+
+    chunk: int  # scans per chunk
+    sp: np.ndarray  # [min(chunk, N), n_bins, n_fine]
+    sd: np.ndarray
+
+    @classmethod
+    def for_setup(cls, setup: SynthesisSetup) -> "ChunkBuffers":
+        """Buffers for `setup`, chunk size CHUNK divided by its loss bins (at least 64 scans)."""
+        chunk = max(64, CHUNK // setup.loss.n_bins)
+        shape = (min(chunk, setup.n_scans), setup.loss.n_bins, setup.grid.n_fine)
+        return cls(chunk, np.zeros(shape), np.zeros(shape))
+
+    def n_chunks(self, n_scans: int) -> int:
+        """Number of chunks covering n_scans scans."""
+        return (n_scans + self.chunk - 1) // self.chunk
+
+    def bounds(self, c: int, n_scans: int) -> tuple[int, int]:
+        """Scan range [a, b) of chunk c."""
+        return c * self.chunk, min(n_scans, (c + 1) * self.chunk)
 
 
-def footprint_radius(h_agl: np.ndarray, tilt: np.ndarray, slope: np.ndarray, theta_max: float) -> np.ndarray:
-    """Horizontal radius [m] around an antenna's nadir outside which its beam (cut at theta_max) sees no ground.
+@dataclass
+class SynthesisChunk:
+    """One chunk of synthesised scans [a, b) and the time its kernels took."""
 
-    h_agl: height above the ground below it [m]; tilt: boresight tilt from nadir [rad]; slope: terrain
-    gradient magnitude [-] (ground farther away may be lower by slope * r).
-    """
-    ta = np.tan(np.minimum(theta_max + tilt, math.radians(80.0)))
-    return h_agl * ta / np.maximum(1.0 - slope * ta, 0.2) + 0.05
-
-
-def subsurface_radius(r_surf: np.ndarray, d_max: float, theta_max: float, n_min: float) -> np.ndarray:
-    """Search radius [m] for buried scatterers down to d_max [m]: the refracted rays reach further sideways."""
-    tan_soil = math.tan(math.asin(min(math.sin(theta_max), 1.0) / n_min))
-    return r_surf + d_max * tan_soil + 0.05
-
-
-def _body_dirs(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
-    v = v / np.linalg.norm(v, axis=1, keepdims=True)
-    return np.einsum("nij,ni->nj", rot, v)
-
-
-def _s_weight(pol: np.ndarray, normal: np.ndarray, v: np.ndarray) -> np.ndarray:
-    s = np.cross(normal, v)
-    sn = np.linalg.norm(s, axis=1)
-    out = np.full(v.shape[0], 0.5)
-    ok = sn > 1e-12
-    out[ok] = (np.sum(pol[ok] * s[ok], axis=1) / sn[ok]) ** 2
-    return out
-
-
-def _centre_frequency(radar: RadarConfig) -> float:
-    return radar.ricker_fc if radar.waveform == "ricker" else 0.5 * (radar.f_min + radar.f_max)
+    a: int
+    b: int
+    samples: np.ndarray  # float64 [n, Ns] impulse responses
+    raw: np.ndarray | None  # float64 [n, L] raw M-sequence samples
+    kernel_s: float  # time in the surface and subsurface kernels [s]
+    surface_kernel_s: float  # of which the surface-facet kernel [s]
 
 
 def synthesize(scene: Scene, radar: RadarConfig, geometry: ArrayGeometry | None, tx_pos_enu: np.ndarray,
@@ -159,309 +131,150 @@ def synthesize(scene: Scene, radar: RadarConfig, geometry: ArrayGeometry | None,
     footprint; None = the footprints); progress(done, total) is called after each chunk of scans.
     """
     t_begin = time.perf_counter()
-    tx = np.ascontiguousarray(tx_pos_enu, dtype=np.float64)
-    rx = np.ascontiguousarray(rx_pos_enu, dtype=np.float64)
-    if tx.ndim != 2 or tx.shape[1] != 3 or rx.shape != tx.shape:
-        raise ValueError(f"tx_pos_enu and rx_pos_enu must both be [N, 3], got {tx.shape} and {rx.shape}")
-    if not (np.all(np.isfinite(tx)) and np.all(np.isfinite(rx))):
-        raise ValueError("antenna positions must be finite")
-    N = tx.shape[0]
-    if channel is not None:
-        channel = np.asarray(channel)
-        if channel.shape != (N,):
-            raise ValueError(f"channel must be [N] = [{N}], got {channel.shape}")
-        if geometry is not None and channel.size and (channel.min() < 0 or channel.max() >= len(geometry.channels)):
-            raise ValueError("channel index outside the geometry's channel table")
-    if radar.n_samples < 2 or radar.dt <= 0:
-        raise ValueError(f"radar needs n_samples >= 2 and dt > 0, got {radar.n_samples}, {radar.dt}")
-    pulse_spectrum(radar, np.array([1e9]))  # validates the waveform
-    if q_body_to_enu is None:
-        rot = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
-    else:
-        q = np.asarray(q_body_to_enu, dtype=np.float64)
-        if q.shape != (N, 4):
-            raise ValueError(f"q_body_to_enu must be [N, 4], got {q.shape}")
-        rot = quat_to_matrix(q)
-    pat = pattern or VivaldiPattern()
-    fe_tab, fh_tab, cmin = pat.tables()
-    eps, n_lay, top_lay, bot_lay, sig = soil_arrays(scene)
-    fc = _centre_frequency(radar)
-    alpha_lay = np.array([attenuation_constant(e, s, fc) for e, s in zip(eps, sig)])
-    f_hi = pulse_max_frequency(radar)
-    n0 = n_lay[0]
-
-    ground_c = scene.terrain.height(0.5 * (tx[:, 0] + rx[:, 0]), 0.5 * (tx[:, 1] + rx[:, 1]))
-    g_tx = scene.terrain.height(tx[:, 0], tx[:, 1])
-    g_rx = scene.terrain.height(rx[:, 0], rx[:, 1])
-    if np.any(tx[:, 2] <= g_tx) or np.any(rx[:, 2] <= g_rx):
-        raise ValueError("every antenna must be above the terrain")
-    tilt = np.arccos(np.clip(rot[:, 2, 2], -1, 1))
-    rough_margin = 4.0 * scene.surface.rms_height
-    r_tx = footprint_radius(tx[:, 2] - g_tx + rough_margin, tilt, np.hypot(*scene.terrain.gradient(tx[:, 0], tx[:, 1])),
-                            pat.theta_max)
-    r_rx = footprint_radius(rx[:, 2] - g_rx + rough_margin, tilt, np.hypot(*scene.terrain.gradient(rx[:, 0], rx[:, 1])),
-                            pat.theta_max)
-
-    # time grids
-    dt, Ns = radar.dt, radar.n_samples
-    os_ = max(4, int(math.ceil(dt / FINE_DT_MAX)))
-    pad = int(math.ceil(PAD_TIME / dt))
-    Nc = scipy.fft.next_fast_len(Ns + 2 * pad, real=True)
-    Nc += Nc % 2
-    Nf = Nc * os_
-    dtf = dt / os_
-    t_start = radar.t0 - pad * dt
-    freqs = np.arange(Nc // 2 + 1) / (Nc * dt)
-    P = pulse_spectrum(radar, freqs)
-    P[-1] = 0.0
-    tri = np.sinc(freqs * dtf) ** 2
-    band_bins = np.nonzero(np.abs(P) > 1e-9 * np.abs(P).max())[0]
-
-    # scatterers: the area is extended to cover every footprint (the soil does not end at the survey edge)
-    rmax = float(max(r_tx.max(), r_rx.max())) + 0.3
-    xs = np.concatenate([tx[:, 0], rx[:, 0]])
-    ys = np.concatenate([tx[:, 1], rx[:, 1]])
-    cover = (xs.min() - rmax, xs.max() + rmax, ys.min() - rmax, ys.max() + rmax)
-    if area is None:
-        area = cover
-    area = tuple(float(a) for a in area)
-    if len(area) != 4 or not (area[1] > area[0] and area[3] > area[2]):
-        raise ValueError(f"area must be (x_min, x_max, y_min, y_max), got {area}")
-    area = (float(min(area[0], cover[0])), float(max(area[1], cover[1])), float(min(area[2], cover[2])),
-            float(max(area[3], cover[3])))
-    facet_t = C0 / f_hi / 4.0  # delay steps between facets scale with sin(theta_air), as in air
-    items = ScattererSet.concat([scene_target_scatterers(scene, facet_t, fc), clutter_scatterers(scene, area, seed)])
-    d_max = float(np.max(items.z_if - items.z)) if items.size else 0.0
-    n_all_items = items.size
-    cyl = items.pec_cyl_radius > 0
-    cyl_items = items.take(cyl)
-    items = items.take(~cyl)
-    cs, ci, hx0, hy0, hnx, hny = build_grid_hash(items.x, items.y, HASH_CELL)
-    th_sub = min(pat.theta_max + float(tilt.max()), math.radians(80.0))
-    rs_tx = subsurface_radius(r_tx, d_max, th_sub, float(n_lay.min()))
-    rs_rx = subsurface_radius(r_rx, d_max, th_sub, float(n_lay.min()))
-    n_pts = int(np.sum(items.kind == 1))
-    # loss-path bins for dispersive soils (exact per-frequency losses of subsurface echoes)
-    f_lo = max(radar.f_min if radar.waveform != "ricker" else 0.3 * fc, 1e6)
-    tan_max = max(loss_tangent(e, s, f_lo) for e, s in zip(eps, sig))
-    n_bins, dl, alpha_dom, resid = 1, 1.0, 1.0, None
-    if tan_max > DISPERSIVE_LOSS_TANGENT and n_all_items and np.max(alpha_lay) > 0:
-        dom = int(np.argmax(alpha_lay))
-        alpha_dom = float(alpha_lay[dom])
-        fbb = freqs[band_bins]
-        resid = propagation_constant(eps[dom], sig[dom], fbb) - 2j * np.pi * fbb * n_lay[dom] / C0 - alpha_dom
-        cos_min = math.sqrt(max(1.0 - math.sin(th_sub) ** 2 / float(n_lay.min()) ** 2, 1e-6))
-        l_max = 2.0 * d_max / cos_min * float(np.max(alpha_lay)) / alpha_dom + 1e-3
-        dl = math.sqrt(8e-3) / max(float(np.max(np.abs(resid))), 1e-9)
-        n_bins = int(min(MAX_LOSS_BINS, max(2, math.ceil(l_max / dl) + 1)))
-        dl = l_max / (n_bins - 1)
-
-    fb = freqs[band_bins]
-    cyl_groups = _cylinder_groups(cyl_items, fb)
-
-    # surface: specular point and tangent plane, residual facets if rough or curved
-    Pspec, gspec = specular_points(scene, tx, rx)
-    need_facets = scene.surface.rms_height > 0 or scene.terrain.kind in ("bumps", "ruts")
-    grid = None
-    if need_facets:
-        dxs = min(C0 / f_hi / SURFACE_FACETS_PER_LAMBDA, 0.5 * scene.surface.correlation_length)
-        grid = surface_grid(scene, area, dxs, seed)
-        inv_norm = 1.0 / np.sqrt(1.0 + grid.gx**2 + grid.gy**2)
-    nrm = np.column_stack([-gspec[:, 0], -gspec[:, 1], np.ones(N)])
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    timg = tx - 2 * np.sum((tx - Pspec) * nrm, axis=1, keepdims=True) * nrm
-    R_img = np.linalg.norm(rx - timg, axis=1)
-    vt = Pspec - tx
-    vr = Pspec - rx
-    cos_inc = np.clip(np.sum(-vt * nrm, axis=1) / np.linalg.norm(vt, axis=1), 0.0, 1.0)
-    pol = rot[:, :, 0]
-    ws = _s_weight(pol, nrm, vt)
-    gs, gp = fresnel_reflection(1.0, n0, cos_inc)
-    gam_surf = np.real(ws * gs + (1 - ws) * gp)
-    Ft = pat.gain(_body_dirs(rot, vt))
-    Fr = pat.gain(_body_dirs(rot, vr))
-    amp_surf = gam_surf * Ft * Fr / R_img
-    tau_surf = R_img / C0
-    gam0 = (1 - n0) / (1 + n0)
-    a_ref = float(np.median(np.abs(gam0) / (tx[:, 2] + rx[:, 2] - 2 * ground_c)))
-
-    # interface echoes (horizontal layering below the specular point height)
-    K = n_lay.size - 1
-    if K > 0:
-        d_h = rx[:, :2] - tx[:, :2]
-        dn = np.linalg.norm(d_h, axis=1)
-        hdir = np.where(dn[:, None] > 1e-12, d_h / np.maximum(dn, 1e-300)[:, None], np.array([1.0, 0.0]))
-        p2 = np.sum(pol[:, :2] ** 2, axis=1)
-        ws_i = (pol[:, 0] * (-hdir[:, 1]) + pol[:, 1] * hdir[:, 0]) ** 2 / np.maximum(p2, 1e-24)
-        ws_i = np.where(p2 > 1e-24, ws_i, 0.5)
-        tau_if, amp_if, q_if, ell_if = interface_echoes_kernel(tx, rx, Pspec[:, 2].copy(), n_lay, top_lay, bot_lay,
-                                                              np.zeros_like(n_lay), ws_i)
-        for k in range(K):
-            q = q_if[:, k]
-            ca = np.sqrt(1 - q**2)
-            ut = np.column_stack([q * hdir[:, 0], q * hdir[:, 1], -ca])
-            ur = np.column_stack([-q * hdir[:, 0], -q * hdir[:, 1], -ca])
-            amp_if[:, k] *= pat.gain(np.einsum("nij,ni->nj", rot, ut)) * pat.gain(np.einsum("nij,ni->nj", rot, ur))
-        fbi = freqs[band_bins]
-        gam_f = np.stack([propagation_constant(e, s, fbi) - 2j * np.pi * fbi * math.sqrt(e) / C0
-                          for e, s in zip(eps, sig)])  # [L, M]
-    # coupling spectrum (relative to its main pulse) and delay
-    coup_amp = 10 ** (radar.coupling_db / 20.0) * a_ref if radar.coupling else 0.0
-    tau_c = np.linalg.norm(tx - rx, axis=1) / C0
-    ring = np.zeros(fb.size, complex)
-    for k in range(RING_N + 1):
-        ring += (-RING_DECAY) ** k * np.exp(-2j * np.pi * fb * k / (2 * fc))
-    noise_rms = a_ref / 10 ** (radar.snr_db / 20.0) if np.isfinite(radar.snr_db) else 0.0
-
-    tri_b = tri[band_bins]
-    Pb = P[band_bins]
+    setup = setup_synthesis(scene, radar, geometry, tx_pos_enu, rx_pos_enu, channel, q_body_to_enu, seed, area,
+                            pattern)
+    N, Ns = setup.n_scans, setup.grid.n_samples
     out = np.empty((N, Ns), np.float32)
-    mseq = radar.waveform == "msequence"
-    if mseq:
-        code = mseq_code(radar.mseq_order)
-        L = code.size
-        raw_dt = 1.0 / radar.mseq_clock
-        t_raw = radar.t0 + raw_dt * np.arange(L)
-        in_win = (t_raw >= radar.t0) & (t_raw < radar.t0 + Ns * dt)
-        E = np.exp(2j * np.pi * np.multiply.outer(fb, t_raw[in_win] - t_start))  # [M, J]
-        raw = np.empty((N, L), np.float32)
-    chunk = max(64, CHUNK // n_bins)
-    sp = np.zeros((min(chunk, N), n_bins, Nf))
-    sd = np.zeros((min(chunk, N), n_bins, Nf))
-    if resid is not None:
-        bin_factor = np.exp(-np.multiply.outer(dl * np.arange(n_bins), resid))  # [B, M]
-    t_kernel = 0.0
-    t_surface = 0.0
-    n_chunks = (N + chunk - 1) // chunk
+    raw = np.empty((N, setup.mseq.code.size), np.float32) if setup.mseq is not None else None
+    buf = ChunkBuffers.for_setup(setup)
+    t_kernel = t_surface = 0.0
+    n_chunks = buf.n_chunks(N)
     for c in range(n_chunks):
-        a, b = c * chunk, min(N, (c + 1) * chunk)
-        n = b - a
-        sp[:n] = 0.0
-        sd[:n] = 0.0
-        t1 = time.perf_counter()
-        if grid is not None:
-            surface_facets_kernel(tx[a:b], rx[a:b], rot[a:b], r_tx[a:b], r_rx[a:b], grid.x0, grid.y0, grid.dx,
-                                    grid.z, grid.gx, grid.gy, inv_norm, _gamma_table(n0), fe_tab, fh_tab, cmin, sd[:n, 0],
-                                    t_start, dtf)
-        t2 = time.perf_counter()
-        t_surface += t2 - t1
-        if items.size:
-            _run_subsurface((items, (cs, ci, hx0, hy0, hnx, hny)), tx[a:b], rx[a:b], rot[a:b], rs_tx[a:b], rs_rx[a:b],
-                            n_lay, top_lay, bot_lay, alpha_lay, fe_tab, fh_tab, cmin, sp[:n], sd[:n], t_start, dtf,
-                            alpha_dom, dl)
-        t_kernel += time.perf_counter() - t1
-        Y = np.zeros((n, Nc // 2 + 1), complex)
-        if grid is not None or items.size or cyl_groups:
-            Sp = scipy.fft.rfft(sp[:n], axis=2, workers=-1)[:, :, band_bins]
-            Sd = scipy.fft.rfft(sd[:n], axis=2, workers=-1)[:, :, band_bins]
-            S = Sp + 2j * np.pi * fb * Sd
-            for grp in cyl_groups:
-                if not grp.near(tx[a:b], rx[a:b], rs_tx[a:b], rs_rx[a:b]):
-                    continue
-                resp = []
-                for part in (grp.full, grp.tm):
-                    t1 = time.perf_counter()
-                    sd[:n] = 0.0
-                    _run_subsurface(part, tx[a:b], rx[a:b], rot[a:b], rs_tx[a:b], rs_rx[a:b], n_lay, top_lay,
-                                    bot_lay, alpha_lay, fe_tab, fh_tab, cmin, sp[:n], sd[:n], t_start, dtf, alpha_dom,
-                                    dl)
-                    t_kernel += time.perf_counter() - t1
-                    resp.append(2j * np.pi * fb * scipy.fft.rfft(sd[:n], axis=2, workers=-1)[:, :, band_bins])
-                S += grp.r_te * resp[0] + (grp.r_tm - grp.r_te) * resp[1]
-            Yb = (S[:, 0] if resid is None else np.einsum("nbm,bm->nm", S, bin_factor)) / tri_b
-        else:
-            Yb = np.zeros((n, fb.size), complex)
-        if grid is None:
-            Yb += amp_surf[a:b, None] * np.exp(-2j * np.pi * fb * (tau_surf[a:b, None] - t_start))
-        if K > 0:
-            ph = tau_if[a:b, :, None] - t_start  # [n, K, 1]
-            loss = np.einsum("nkl,lm->nkm", ell_if[a:b], gam_f)
-            Yb += np.sum(amp_if[a:b, :, None] * np.exp(-2j * np.pi * fb * ph - loss), axis=1)
-        if coup_amp:
-            Yb += coup_amp * np.exp(-2j * np.pi * fb * (tau_c[a:b, None] - t_start)) * ring
-        Yb *= Pb
-        Y[:, band_bins] = Yb
-        y = scipy.fft.irfft(Y, n=Nc, axis=1, workers=-1)[:, pad:pad + Ns] / dt
-        if noise_rms > 0:
-            rng = np.random.default_rng(np.random.SeedSequence([int(seed), 31, c]))
-            y += _noise(rng, n, Ns, dt, radar, noise_rms)
-        out[a:b] = y
-        if mseq:
-            hr = np.zeros((n, L))
-            hr[:, in_win] = 2.0 * np.real(Yb @ E) / (Nc * dt) / dt
-            rr = mseq_modulate(hr, code)
-            if noise_rms > 0:
-                rng = np.random.default_rng(np.random.SeedSequence([int(seed), 37, c]))
-                rr += rng.standard_normal(rr.shape) * noise_rms * (L + 1) / math.sqrt(L)
-            raw[a:b] = rr
+        ch = synthesize_chunk(setup, c, buf)
+        out[ch.a:ch.b] = ch.samples
+        if raw is not None:
+            raw[ch.a:ch.b] = ch.raw
+        t_kernel += ch.kernel_s
+        t_surface += ch.surface_kernel_s
+        logger.debug("synthesised chunk %d/%d (scans %d-%d of %d)", c + 1, n_chunks, ch.a, ch.b, N)
         if progress is not None:
-            progress(b, N)
-    info = dict(n_scans=N, n_items=n_all_items, n_points=n_pts, n_facets=n_all_items - n_pts,
-                n_cylinder_series_groups=len(cyl_groups),
-                n_surface_cells=0 if grid is None else int(grid.z.size), loss_bins=n_bins, noise_rms=noise_rms,
-                surface_ref=a_ref, kernel_s=t_kernel, surface_kernel_s=t_surface,
-                total_s=time.perf_counter() - t_begin, fine_dt=dtf, area=area)
-    t = radar.t0 + dt * np.arange(Ns)
-    if mseq:
-        return SynthesisResult(t, out, raw, raw_dt, code, info)
+            progress(ch.b, N)
+    info = _info(setup, t_kernel, t_surface, time.perf_counter() - t_begin)
+    logger.info("synthesised %d scans in %.2f s (kernels %.2f s)", N, info["total_s"], t_kernel)
+    t = radar.t0 + radar.dt * np.arange(Ns)
+    if setup.mseq is not None:
+        return SynthesisResult(t, out, raw, setup.mseq.raw_dt, setup.mseq.code, info)
     return SynthesisResult(t, out, info=info)
 
 
-def _run_subsurface(part: tuple, tx, rx, rot, rs_tx, rs_rx, n_lay, top_lay, bot_lay, alpha_lay, fe_tab, fh_tab,
-                    cmin, sp, sd, t_start, dtf, alpha_dom, dl) -> None:
-    """Accumulate the echoes of one (ScattererSet, grid hash) pair into sp, sd (kernels.subsurface_kernel)."""
+def _info(setup: SynthesisSetup, t_kernel: float, t_surface: float, total_s: float) -> dict:
+    """SynthesisResult.info: counts, noise rms [1/m], surface reference [1/m], timings [s], fine dt [s], area [m]."""
+    sub = setup.sub
+    grid = setup.surface.grid
+    return dict(n_scans=setup.n_scans, n_items=sub.n_items, n_points=sub.n_points,
+                n_facets=sub.n_items - sub.n_points, n_cylinder_series_groups=len(sub.cylinders),
+                n_surface_cells=0 if grid is None else int(grid.z.size), loss_bins=setup.loss.n_bins,
+                noise_rms=setup.noise_rms, surface_ref=setup.surface.a_ref, kernel_s=t_kernel,
+                surface_kernel_s=t_surface, total_s=total_s, fine_dt=setup.grid.dt_fine, area=setup.area)
+
+
+def synthesize_chunk(setup: SynthesisSetup, c: int, buf: ChunkBuffers) -> SynthesisChunk:
+    """Synthesise chunk c of `buf` (scans [a, b)) from `setup`: impulse responses [1/m] and raw M-sequence."""
+    a, b = buf.bounds(c, setup.n_scans)
+    t_kernel, t_surface = _run_kernels(setup, a, b, buf)
+    Yb, t_cyl = _scatterer_spectrum(setup, a, b, buf)
+    _add_closed_form_echoes(setup, a, b, Yb)
+    Yb *= setup.grid.pulse_band
+    y = _impulse_responses(setup, Yb, c)
+    rr = _mseq_raw(setup, Yb, c) if setup.mseq is not None else None
+    return SynthesisChunk(a, b, y, rr, t_kernel + t_cyl, t_surface)
+
+
+def _run_kernels(setup: SynthesisSetup, a: int, b: int, buf: ChunkBuffers) -> tuple[float, float]:
+    """Zero the chunk's fine series and deposit the surface facets and buried scatterers; (kernel, surface) [s]."""
+    n = b - a
+    ant, g, sub, surf = setup.ant, setup.grid, setup.sub, setup.surface
+    sp, sd = buf.sp[:n], buf.sd[:n]
+    sp[:] = 0.0
+    sd[:] = 0.0
+    t1 = time.perf_counter()
+    if surf.grid is not None:
+        grid = surf.grid
+        surface_facets_kernel(ant.tx_pos_enu[a:b], ant.rx_pos_enu[a:b], ant.rot_body_to_enu[a:b], ant.r_tx[a:b],
+                              ant.r_rx[a:b], grid.x0, grid.y0, grid.dx, grid.z, grid.gx, grid.gy, surf.inv_norm,
+                              surf.gamma_table, *setup.pattern_tables, sd[:, 0], g.t_start, g.dt_fine)
+    t2 = time.perf_counter()
+    if sub.items.size:
+        _run_subsurface(setup, (sub.items, sub.hash), a, b, sp, sd)
+    return time.perf_counter() - t1, t2 - t1
+
+
+def _scatterer_spectrum(setup: SynthesisSetup, a: int, b: int, buf: ChunkBuffers) -> tuple[np.ndarray, float]:
+    """Band spectrum [n, M] of the kernel-summed echoes (cylinder groups corrected), deposit undone; time [s]."""
+    n = b - a
+    if not setup.has_scatterers:
+        return np.zeros((n, setup.grid.f_band.size), complex), 0.0
+    g, loss = setup.grid, setup.loss
+    fb, bins = g.f_band, g.band_bins
+    Sp = scipy.fft.rfft(buf.sp[:n], axis=2, workers=-1)[:, :, bins]
+    Sd = scipy.fft.rfft(buf.sd[:n], axis=2, workers=-1)[:, :, bins]
+    S = Sp + 2j * np.pi * fb * Sd
+    t_kernel = 0.0
+    for grp in setup.sub.cylinders:
+        ant, sub = setup.ant, setup.sub
+        if not grp.near(ant.tx_pos_enu[a:b], ant.rx_pos_enu[a:b], sub.rs_tx[a:b], sub.rs_rx[a:b]):
+            continue
+        resp = []
+        for part in (grp.full, grp.tm):
+            t1 = time.perf_counter()
+            buf.sd[:n] = 0.0
+            _run_subsurface(setup, part, a, b, buf.sp[:n], buf.sd[:n])
+            t_kernel += time.perf_counter() - t1
+            resp.append(2j * np.pi * fb * scipy.fft.rfft(buf.sd[:n], axis=2, workers=-1)[:, :, bins])
+        S += grp.r_te * resp[0] + (grp.r_tm - grp.r_te) * resp[1]
+    Yb = (S[:, 0] if loss.resid is None else np.einsum("nbm,bm->nm", S, loss.bin_factor)) / g.deposit_tf_band
+    return Yb, t_kernel
+
+
+def _add_closed_form_echoes(setup: SynthesisSetup, a: int, b: int, Yb: np.ndarray) -> None:
+    """Add the image-theory surface echo (smooth surface), interface echoes and coupling to Yb [n, M]."""
+    fb, t_start = setup.grid.f_band, setup.grid.t_start
+    surf, itf, coup = setup.surface, setup.interfaces, setup.coupling
+    if surf.grid is None:
+        Yb += surf.amp_img[a:b, None] * np.exp(-2j * np.pi * fb * (surf.tau_img[a:b, None] - t_start))
+    if itf is not None:
+        ph = itf.tau[a:b, :, None] - t_start  # [n, K, 1]
+        loss = np.einsum("nkl,lm->nkm", itf.ell[a:b], itf.gamma_resid)
+        Yb += np.sum(itf.amp[a:b, :, None] * np.exp(-2j * np.pi * fb * ph - loss), axis=1)
+    if coup.amp:
+        Yb += coup.amp * np.exp(-2j * np.pi * fb * (coup.tau[a:b, None] - t_start)) * coup.ring
+
+
+def _impulse_responses(setup: SynthesisSetup, Yb: np.ndarray, c: int) -> np.ndarray:
+    """Traces [n, Ns] from the band spectrum Yb (pulse applied), plus chunk c's seeded white noise."""
+    g = setup.grid
+    n = Yb.shape[0]
+    Y = np.zeros((n, g.n_freq), complex)
+    Y[:, g.band_bins] = Yb
+    y = scipy.fft.irfft(Y, n=g.n_coarse, axis=1, workers=-1)[:, g.pad:g.pad + g.n_samples] / g.dt
+    if setup.noise_rms > 0:
+        rng = np.random.default_rng(np.random.SeedSequence([int(setup.seed), 31, c]))
+        y += _noise(rng, n, g.n_samples, g.dt, setup.radar, setup.noise_rms)
+    return y
+
+
+def _mseq_raw(setup: SynthesisSetup, Yb: np.ndarray, c: int) -> np.ndarray:
+    """Raw M-sequence samples [n, L]: the exact band-limited response on the raw grid convolved with the code."""
+    g, ms = setup.grid, setup.mseq
+    L = ms.code.size
+    hr = np.zeros((Yb.shape[0], L))
+    hr[:, ms.in_window] = 2.0 * np.real(Yb @ ms.dft) / (g.n_coarse * g.dt) / g.dt
+    rr = mseq_modulate(hr, ms.code)
+    if setup.noise_rms > 0:
+        rng = np.random.default_rng(np.random.SeedSequence([int(setup.seed), 37, c]))
+        rr += rng.standard_normal(rr.shape) * setup.noise_rms * (L + 1) / math.sqrt(L)
+    return rr
+
+
+def _run_subsurface(setup: SynthesisSetup, part: tuple, a: int, b: int, sp: np.ndarray, sd: np.ndarray) -> None:
+    """Accumulate the echoes of one (ScattererSet, grid hash) pair for scans [a, b) into sp, sd (subsurface_kernel)."""
     it, (cs, ci, hx0, hy0, hnx, hny) = part
-    subsurface_kernel(tx, rx, rot, rs_tx, rs_rx, it.x, it.y, it.z, it.z_if, it.gx, it.gy, it.area, it.amp,
+    ant, soil, sub, loss, g = setup.ant, setup.soil, setup.sub, setup.loss, setup.grid
+    subsurface_kernel(ant.tx_pos_enu[a:b], ant.rx_pos_enu[a:b], ant.rot_body_to_enu[a:b], sub.rs_tx[a:b],
+                      sub.rs_rx[a:b], it.x, it.y, it.z, it.z_if, it.gx, it.gy, it.area, it.amp,
                       it.extra_tau, it.extra_loss, it.kind, it.axis_x, it.axis_y, it.rho, it.spec_radius,
-                      cs, ci, hx0, hy0, HASH_CELL, hnx, hny, n_lay, top_lay, bot_lay, alpha_lay,
-                      fe_tab, fh_tab, cmin, sp, sd, t_start, dtf, alpha_dom, dl)
-
-
-@dataclass
-class _CylinderGroup:
-    """Facets of one lying metal cylinder: full PO response, TM share, and the exact/PO ratios per band bin."""
-
-    full: tuple  # (ScattererSet with rho = 1, grid hash)
-    tm: tuple  # (ScattererSet with rho = 0: polarisation share along the axis, grid hash)
-    r_tm: np.ndarray  # [M] complex T_TM / T_PO
-    r_te: np.ndarray  # [M] complex T_TE / T_PO
-    bbox: tuple  # (x_min, x_max, y_min, y_max) of its facets [m]
-
-    def near(self, tx: np.ndarray, rx: np.ndarray, rs_tx: np.ndarray, rs_rx: np.ndarray) -> bool:
-        """Whether any scan's TX and RX search discs both reach the facets' bounding box."""
-        x0, x1, y0, y1 = self.bbox
-
-        def reach(p, r):
-            dx = np.maximum(np.maximum(x0 - p[:, 0], p[:, 0] - x1), 0.0)
-            dy = np.maximum(np.maximum(y0 - p[:, 1], p[:, 1] - y1), 0.0)
-            return dx * dx + dy * dy <= r * r
-
-        return bool(np.any(reach(tx, rs_tx) & reach(rx, rs_rx)))
-
-
-def _cylinder_groups(cyl: ScattererSet, fb: np.ndarray) -> list[_CylinderGroup]:
-    """One _CylinderGroup per lying metal cylinder (owner) of `cyl`, ratios at band frequencies fb [Hz]."""
-    groups = []
-    for owner in np.unique(cyl.owner):
-        part = cyl.take(cyl.owner == owner)
-        radius, n_host = float(part.pec_cyl_radius[0]), float(part.n_host[0])
-        hashes = []
-        for rho in (1.0, 0.0):
-            p = part.take(np.arange(part.size))
-            p.rho[:] = rho
-            hashes.append((p, build_grid_hash(p.x, p.y, HASH_CELL)))
-        groups.append(_CylinderGroup(hashes[0], hashes[1], correction_spectrum(fb, radius, n_host, "tm"),
-                                     correction_spectrum(fb, radius, n_host, "te"),
-                                     (float(part.x.min()), float(part.x.max()), float(part.y.min()),
-                                      float(part.y.max()))))
-    return groups
-
-
-def _gamma_table(n_soil: float, n_tab: int = 256) -> np.ndarray:
-    """Polarisation-averaged air -> soil reflection coefficient over incidence cosine in [0, 1]."""
-    c = np.linspace(0.0, 1.0, n_tab)
-    gs, gp = fresnel_reflection(1.0, n_soil, c)
-    return np.real(0.5 * (gs + gp))
+                      cs, ci, hx0, hy0, HASH_CELL, hnx, hny, soil.n, soil.top, soil.bottom, soil.alpha,
+                      *setup.pattern_tables, sp, sd, g.t_start, g.dt_fine, loss.alpha_dom, loss.dl)
 
 
 def _noise(rng: np.random.Generator, n: int, Ns: int, dt: float, radar: RadarConfig, rms: float) -> np.ndarray:
