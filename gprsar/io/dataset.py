@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import time as _time
 import warnings
@@ -23,6 +24,8 @@ import numpy as np
 
 from gprsar.io.records import ScanRecords
 from gprsar.scene import Clutter, Scene, SoilLayer, Surface, Target, Terrain
+
+logger = logging.getLogger(__name__)
 
 FORMAT_NAME = "gprsar-dataset"
 FORMAT_VERSION = 1  # newest version this module reads and the version it writes
@@ -204,6 +207,88 @@ def _attr_to_python(value: Any) -> Any:
     return value
 
 
+def _check_radar_tables(channels: Any, tx_offset_body: Any,
+                        rx_offset_body: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Checked (channels int16 [C, 2], tx_offset_body [T, 3] m, rx_offset_body [R, 3] m); ValueError otherwise."""
+    tx_offset_body = _as_array("tx_offset_body", tx_offset_body, np.dtype(np.float64), (-1, 3))
+    rx_offset_body = _as_array("rx_offset_body", rx_offset_body, np.dtype(np.float64), (-1, 3))
+    channels = _as_array("channels", channels, np.dtype(np.int16), (-1, 2))
+    if len(tx_offset_body) == 0 or len(rx_offset_body) == 0 or len(channels) == 0:
+        raise ValueError("channels, tx_offset_body and rx_offset_body must each have at least one row")
+    if channels.min() < 0 or channels[:, 0].max() >= len(tx_offset_body) or \
+            channels[:, 1].max() >= len(rx_offset_body):
+        raise ValueError(f"channels: tx/rx ids must lie in [0, {len(tx_offset_body)}) / "
+                         f"[0, {len(rx_offset_body)})")
+    for name, v in (("tx_offset_body", tx_offset_body), ("rx_offset_body", rx_offset_body)):
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} must be finite")
+    return channels, tx_offset_body, rx_offset_body
+
+
+def _check_sampling(dt: float, t0: float, f_min: float, f_max: float, n_samples: int) -> None:
+    """ValueError unless dt > 0 [s], t0 finite [s], 0 <= f_min < f_max [Hz] and n_samples a positive integer."""
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive sample interval [s], got {dt}")
+    if not math.isfinite(t0):
+        raise ValueError(f"t0 must be finite [s], got {t0}")
+    if not (math.isfinite(f_min) and math.isfinite(f_max) and 0 <= f_min < f_max):
+        raise ValueError(f"need 0 <= f_min < f_max [Hz], got f_min={f_min}, f_max={f_max}")
+    if int(n_samples) != n_samples or n_samples < 1:
+        raise ValueError(f"n_samples must be a positive integer, got {n_samples}")
+
+
+def _check_raw(raw_n_samples: int | None, raw_dt: float | None, mseq_code: Any) -> np.ndarray | None:
+    """Checked M-sequence code (int8 +-1) when raw samples are stored (raw_dt [s] > 0), else None."""
+    if raw_n_samples is None:
+        if raw_dt is not None or mseq_code is not None:
+            raise ValueError("raw_dt / mseq_code given without raw_n_samples")
+        return None
+    if int(raw_n_samples) != raw_n_samples or raw_n_samples < 1:
+        raise ValueError(f"raw_n_samples must be a positive integer, got {raw_n_samples}")
+    if raw_dt is None or not (math.isfinite(raw_dt) and raw_dt > 0):
+        raise ValueError(f"raw_n_samples needs a positive raw_dt [s], got {raw_dt}")
+    if mseq_code is None:
+        raise ValueError("raw_n_samples needs mseq_code (the +-1 sequence early preprocessing correlates with)")
+    mseq_code = _as_array("mseq_code", mseq_code, np.dtype(np.int8), (-1,))
+    if len(mseq_code) == 0 or not np.all(np.abs(mseq_code) == 1):
+        raise ValueError("mseq_code must be a non-empty sequence of +1/-1")
+    return mseq_code
+
+
+def _check_chunk_rows(chunk_rows: int | None, n_samples: int) -> int:
+    """Rows per HDF5 chunk: the given positive integer, or ~1 MiB of float32 samples (16..4096 rows)."""
+    if chunk_rows is None:
+        chunk_rows = max(16, min(4096, (1 << 20) // (4 * n_samples)))  # ~1 MiB samples chunks
+    if int(chunk_rows) != chunk_rows or chunk_rows < 1:
+        raise ValueError(f"chunk_rows must be a positive integer, got {chunk_rows}")
+    return chunk_rows
+
+
+def _write_root_attrs(f: h5py.File, root_attrs: Mapping[str, Any]) -> None:
+    """Format, version, completion counter, writer-open mark, then the caller's (checked) root attributes."""
+    f.attrs["format"] = FORMAT_NAME
+    f.attrs["version"] = np.int64(FORMAT_VERSION)
+    f.attrs["n_scans_complete"] = np.int64(0)
+    f.attrs["writer_open"] = np.int8(1)
+    for k, v in root_attrs.items():
+        f.attrs[k] = v
+
+
+def _write_radar_group(f: h5py.File, *, dt: float, t0: float, f_min: float, f_max: float, channels: np.ndarray,
+                       tx_offset_body: np.ndarray, rx_offset_body: np.ndarray, raw_dt: float | None,
+                       mseq_code: np.ndarray | None) -> None:
+    """/radar: sampling attributes [s, Hz], channel table, antenna offsets [m, body FLU], M-sequence code."""
+    radar = f.create_group("radar")
+    for k, v in (("dt", dt), ("t0", t0), ("f_min", f_min), ("f_max", f_max)):
+        radar.attrs[k] = float(v)
+    radar.create_dataset("channels", data=channels)
+    radar.create_dataset("tx_offset_body", data=tx_offset_body).attrs["units"] = "m"
+    radar.create_dataset("rx_offset_body", data=rx_offset_body).attrs["units"] = "m"
+    if raw_dt is not None:
+        radar.attrs["raw_dt"] = float(raw_dt)
+        radar.create_dataset("mseq_code", data=mseq_code)
+
+
 class DatasetWriter:
     """Appends A-scan chunks to a new gprsar dataset; SIGKILL-safe (HDF5 SWMR, `n_scans_complete` last)."""
 
@@ -229,91 +314,64 @@ class DatasetWriter:
     ) -> None:
         """Create (truncate) `path` and its layout; times in s, frequencies in Hz, offsets in m (body FLU)."""
         self.path = Path(path)
-        tx_offset_body = _as_array("tx_offset_body", tx_offset_body, np.dtype(np.float64), (-1, 3))
-        rx_offset_body = _as_array("rx_offset_body", rx_offset_body, np.dtype(np.float64), (-1, 3))
-        channels = _as_array("channels", channels, np.dtype(np.int16), (-1, 2))
-        if len(tx_offset_body) == 0 or len(rx_offset_body) == 0 or len(channels) == 0:
-            raise ValueError("channels, tx_offset_body and rx_offset_body must each have at least one row")
-        if channels.min() < 0 or channels[:, 0].max() >= len(tx_offset_body) or \
-                channels[:, 1].max() >= len(rx_offset_body):
-            raise ValueError(f"channels: tx/rx ids must lie in [0, {len(tx_offset_body)}) / "
-                             f"[0, {len(rx_offset_body)})")
-        for name, v in (("tx_offset_body", tx_offset_body), ("rx_offset_body", rx_offset_body)):
-            if not np.all(np.isfinite(v)):
-                raise ValueError(f"{name} must be finite")
-        if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive sample interval [s], got {dt}")
-        if not math.isfinite(t0):
-            raise ValueError(f"t0 must be finite [s], got {t0}")
-        if not (math.isfinite(f_min) and math.isfinite(f_max) and 0 <= f_min < f_max):
-            raise ValueError(f"need 0 <= f_min < f_max [Hz], got f_min={f_min}, f_max={f_max}")
-        if int(n_samples) != n_samples or n_samples < 1:
-            raise ValueError(f"n_samples must be a positive integer, got {n_samples}")
+        channels, tx_offset_body, rx_offset_body = _check_radar_tables(channels, tx_offset_body, rx_offset_body)
+        _check_sampling(dt, t0, f_min, f_max, n_samples)
         unknown = set(optional) - set(OPTIONAL_SCAN_FIELDS)
         if unknown:
             raise ValueError(f"unknown optional field(s) {sorted(unknown)}; known: {OPTIONAL_SCAN_FIELDS}")
         self._raw = raw_n_samples is not None
-        if self._raw:
-            if int(raw_n_samples) != raw_n_samples or raw_n_samples < 1:
-                raise ValueError(f"raw_n_samples must be a positive integer, got {raw_n_samples}")
-            if raw_dt is None or not (math.isfinite(raw_dt) and raw_dt > 0):
-                raise ValueError(f"raw_n_samples needs a positive raw_dt [s], got {raw_dt}")
-            if mseq_code is None:
-                raise ValueError("raw_n_samples needs mseq_code (the +-1 sequence early preprocessing correlates with)")
-            mseq_code = _as_array("mseq_code", mseq_code, np.dtype(np.int8), (-1,))
-            if len(mseq_code) == 0 or not np.all(np.abs(mseq_code) == 1):
-                raise ValueError("mseq_code must be a non-empty sequence of +1/-1")
-        elif raw_dt is not None or mseq_code is not None:
-            raise ValueError("raw_dt / mseq_code given without raw_n_samples")
+        mseq_code = _check_raw(raw_n_samples, raw_dt, mseq_code)
         self.n_samples = int(n_samples)
         self.raw_n_samples = int(raw_n_samples) if self._raw else None
         self.optional = tuple(f for f in OPTIONAL_SCAN_FIELDS if f in optional)
         self.n_channels = len(channels)
-        if chunk_rows is None:
-            chunk_rows = max(16, min(4096, (1 << 20) // (4 * self.n_samples)))  # ~1 MiB samples chunks
-        if int(chunk_rows) != chunk_rows or chunk_rows < 1:
-            raise ValueError(f"chunk_rows must be a positive integer, got {chunk_rows}")
+        chunk_rows = _check_chunk_rows(chunk_rows, self.n_samples)
         root_attrs = {k: _check_attr_value(k, v) for k, v in (attrs or {}).items()}
 
         self._n = 0
         self._truth_rows: int | None = None
         self._pending_truth: dict[str, Any] | None = None
         self._swmr = False
+        self._fields = list(_REQUIRED_SCAN_FIELDS) + (["raw_samples"] if self._raw else []) + list(self.optional)
+        self._f: h5py.File | None = None
+        self._tmp_path: Path | None = None
+        self._ds: dict[str, h5py.Dataset] = {}
+        self._create_layout(root_attrs, dict(dt=dt, t0=t0, f_min=f_min, f_max=f_max, channels=channels,
+                                             tx_offset_body=tx_offset_body, rx_offset_body=rx_offset_body,
+                                             raw_dt=raw_dt if self._raw else None, mseq_code=mseq_code),
+                            int(chunk_rows), compression)
+        logger.info("dataset %s created: %d channels, %d samples per scan, fields %s", self.path, self.n_channels,
+                    self.n_samples, ", ".join(self._fields))
+
+    def _create_layout(self, root_attrs: Mapping[str, Any], radar: Mapping[str, Any], chunk_rows: int,
+                       compression: str | None) -> None:
+        """Write root attributes, /radar and empty /scans to a new file under a temporary name."""
         # the layout is built under a temporary name and moved to `path` once complete (first append or close),
         # so a reader never sees a half-built file
-        self._tmp_path: Path | None = self.path.with_name(self.path.name + ".creating")
+        self._tmp_path = self.path.with_name(self.path.name + ".creating")
         self.path.unlink(missing_ok=True)
         f = h5py.File(self._tmp_path, "w", libver=LIBVER)
-        self._f: h5py.File | None = f
+        self._f = f
         try:
-            f.attrs["format"] = FORMAT_NAME
-            f.attrs["version"] = np.int64(FORMAT_VERSION)
-            f.attrs["n_scans_complete"] = np.int64(0)
-            f.attrs["writer_open"] = np.int8(1)
-            for k, v in root_attrs.items():
-                f.attrs[k] = v
-            radar = f.create_group("radar")
-            for k, v in (("dt", dt), ("t0", t0), ("f_min", f_min), ("f_max", f_max)):
-                radar.attrs[k] = float(v)
-            radar.create_dataset("channels", data=channels)
-            radar.create_dataset("tx_offset_body", data=tx_offset_body).attrs["units"] = "m"
-            radar.create_dataset("rx_offset_body", data=rx_offset_body).attrs["units"] = "m"
-            if self._raw:
-                radar.attrs["raw_dt"] = float(raw_dt)
-                radar.create_dataset("mseq_code", data=mseq_code)
-            scans = f.create_group("scans")
-            self._fields = list(_REQUIRED_SCAN_FIELDS) + (["raw_samples"] if self._raw else []) + list(self.optional)
-            self._ds: dict[str, h5py.Dataset] = {}
-            for name in self._fields:
-                dtype, tail = self._tail(name)
-                ds = scans.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype,
-                                          chunks=(int(chunk_rows), *tail), compression=compression)
-                ds.attrs["units"], ds.attrs["description"] = _SCAN_UNITS[name]
-                self._ds[name] = ds
+            _write_root_attrs(f, root_attrs)
+            _write_radar_group(f, **radar)
+            self._ds = self._create_scan_datasets(f, chunk_rows, compression)
         except BaseException:
             f.close()
             self._tmp_path.unlink(missing_ok=True)
             raise
+
+    def _create_scan_datasets(self, f: h5py.File, chunk_rows: int, compression: str | None) -> dict[str, h5py.Dataset]:
+        """Empty resizable /scans datasets (rows of `chunk_rows` per HDF5 chunk) with their units."""
+        scans = f.create_group("scans")
+        out = {}
+        for name in self._fields:
+            dtype, tail = self._tail(name)
+            ds = scans.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype,
+                                      chunks=(chunk_rows, *tail), compression=compression)
+            ds.attrs["units"], ds.attrs["description"] = _SCAN_UNITS[name]
+            out[name] = ds
+        return out
 
     def _publish(self) -> None:
         """Move the finished layout from its temporary name to `path` (once)."""
@@ -444,6 +502,7 @@ class DatasetWriter:
                 self._write_truth_now(f2, deferred)
                 f2.attrs.modify("writer_open", np.int8(0))
             self._pending_truth = None
+        logger.info("dataset %s closed: %d scans", self.path, self._n)
         if self._truth_rows not in (None, -1) and self._truth_rows != self._n:
             raise ValueError(f"{self.path}: /truth positions have {self._truth_rows} rows but {self._n} scans were "
                              f"appended")
