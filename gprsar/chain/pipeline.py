@@ -22,6 +22,7 @@ per cell over those that cover it. Equalization weights are per direction and ch
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 import tracemalloc
@@ -191,6 +192,9 @@ def early_preprocess(records: ScanRecords, config: ChainConfig) -> np.ndarray:
     return band_limit(x, records.dt, f_min, f_max)
 
 
+logger = logging.getLogger(__name__)
+
+
 def prepare_scans(records: ScanRecords, config: ChainConfig, h_ref: float | None, result: ChainResult,
                   stage: _Stages | None = None) -> PreparedScans | None:
     """Stages 1-6 on `records` (a whole flight or one sweep); None when nothing usable is left.
@@ -200,13 +204,7 @@ def prepare_scans(records: ScanRecords, config: ChainConfig, h_ref: float | None
     stage = stage or _Stages(result, None)
     cnt = result.counts
     with stage("subsampling"):
-        spacing = default_spacing(records, config, h_ref if h_ref is not None else resolve_h_ref(records, config))
-        keep, rep = select_scans(records, spacing)
-        for k, v in asdict(rep).items():
-            if isinstance(v, int):
-                cnt[k] = cnt.get(k, 0) + v
-        cnt["subsample_spacing"] = spacing
-        rec = records.select(keep)
+        rec, spacing = _subsample(records, config, h_ref, cnt)
     if rec.n_scans == 0:
         return None
     with stage("early_preprocessing"):
@@ -214,68 +212,125 @@ def prepare_scans(records: ScanRecords, config: ChainConfig, h_ref: float | None
     a_ch = channel_half_offsets(rec)
     a = a_ch[rec.channel]
     with stage("height_correction"):
-        h_pos = cmp_height(rec)
-        cmp_xy0 = 0.5 * (rec.tx_pos[:, :2] + rec.rx_pos[:, :2])
-        if config.height_source == "radar":
-            h_rad, ok = estimate_height(x, rec.t0, rec.dt, a, h_prior=h_pos)
-            sweeps = rec.sweep if rec.sweep is not None else np.zeros(rec.n_scans, np.int64)
-            h, used = smoothed_correction(h_pos, h_rad, ok, sweeps, cmp_xy0, rec.time,
-                                          config.height_smoothing, config.max_height_correction)
-            cnt["height_corrected"] = cnt.get("height_corrected", 0) + int(np.count_nonzero(used))
-            rms_rf = compare_heights(h_rad, rec.height_agl)
-            rms_pos = compare_heights(h_rad, h_pos)
-            if rms_pos is not None:
-                cnt["radar_vs_position_height_rms_m"] = rms_pos
-            if rms_rf is not None:
-                cnt["radar_vs_rangefinder_height_rms_m"] = rms_rf
-                result.notes.append(f"radar vs rangefinder height rms {rms_rf * 100:.1f} cm")
-        elif config.height_source == "rangefinder":
-            if rec.height_agl is None:
-                raise ValueError("height_source='rangefinder' but the dataset has no height_agl")
-            h, _ = corrected_heights(h_pos, rec.height_agl, np.isfinite(rec.height_agl), config.max_height_correction)
-        else:
-            h = h_pos
-        dz = (h - h_pos)[:, None]
-        tx = rec.tx_pos.copy()
-        rx = rec.rx_pos.copy()
-        tx[:, 2:] += dz
-        rx[:, 2:] += dz
+        h, tx, rx = _corrected_heights(rec, x, a, config, result)
         if h_ref is None:
             h_ref = float(np.mean(h))
         result.h_ref = h_ref
     with stage("height_shift"):
-        # before the clutter filters: with every trace at h_ref the surface echo is flat along the track, so
-        # the average subtraction and the SVD filter remove it (rank one) instead of smearing it
-        x, t0s, valid = shift_to_height(x, rec.dt, rec.t0, h, h_ref, a, config.max_height_dev)
-        cnt["dropped_height_dev"] = cnt.get("dropped_height_dev", 0) + int(np.count_nonzero(~valid))
-        rec = rec.select(valid)
-        x, h, a, tx, rx = x[valid], h[valid], a[valid], tx[valid], rx[valid]
-        tx[:, 2] += h_ref - h
-        rx[:, 2] += h_ref - h
+        rec, x, t0s, tx, rx = _shift_to_reference(rec, x, h, a, tx, rx, h_ref, config, cnt)
     if rec.n_scans == 0:
         return None
     with stage("average_subtraction"):
-        if config.average_scope == "sweep" and rec.sweep is not None:
-            groups = track_keys(rec)
-        else:
-            groups = rec.channel
-        x = subtract_average(x, groups)
+        x = _subtract_average(rec, x, config)
     with stage("svd_filter"):
         cmp_xy = 0.5 * (tx[:, :2] + rx[:, :2])
-        if config.svd_components > 0:
-            x, srep = svd_filter(x, cmp_xy, track_keys(rec), rec.time, config.svd_distance,
-                                 config.svd_components, step=spacing)
-            cnt["svd_windows"] = cnt.get("svd_windows", 0) + srep["windows"]
+        x = _svd_clutter_filter(rec, x, cmp_xy, spacing, config, cnt)
     with stage("bistatic_correction"):
-        xs = x.copy()
-        for c in np.unique(rec.channel):
-            sel = rec.channel == c
-            xs[sel] = bistatic_to_monostatic(x[sel], t0s, rec.dt, h_ref, float(a_ch[c]), config.eps_r)
+        xs = _to_monostatic(rec, x, t0s, h_ref, a_ch, config)
     if config.coreg and rec.direction is not None:
         group = np.sign(rec.direction).astype(np.int64)
     else:
         group = np.zeros(rec.n_scans, np.int64)
     return PreparedScans(xs, t0s, rec.dt, cmp_xy, rec.channel.astype(np.int64), group, x, t0s, tx, rx)
+
+
+def _subsample(records: ScanRecords, config: ChainConfig, h_ref: float | None,
+               cnt: dict[str, Any]) -> tuple[ScanRecords, float]:
+    """Stage 2: the selected scans and the sampling cell [m] (selection counts added to cnt)."""
+    spacing = default_spacing(records, config, h_ref if h_ref is not None else resolve_h_ref(records, config))
+    keep, rep = select_scans(records, spacing)
+    for k, v in asdict(rep).items():
+        if isinstance(v, int):
+            cnt[k] = cnt.get(k, 0) + v
+    cnt["subsample_spacing"] = spacing
+    rec = records.select(keep)
+    logger.debug("subsampling: %d of %d scans kept, cell %.3f m", rec.n_scans, records.n_scans, spacing)
+    return rec, spacing
+
+
+def _corrected_heights(rec: ScanRecords, x: np.ndarray, a: np.ndarray, config: ChainConfig,
+                       result: ChainResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stage 3: corrected CMP heights h [m] (config.height_source) and the TX/RX positions moved with them."""
+    h_pos = cmp_height(rec)
+    if config.height_source == "radar":
+        h = _radar_heights(rec, x, a, h_pos, config, result)
+    elif config.height_source == "rangefinder":
+        if rec.height_agl is None:
+            raise ValueError("height_source='rangefinder' but the dataset has no height_agl")
+        h, _ = corrected_heights(h_pos, rec.height_agl, np.isfinite(rec.height_agl), config.max_height_correction)
+    else:
+        h = h_pos
+    dz = (h - h_pos)[:, None]
+    tx = rec.tx_pos.copy()
+    rx = rec.rx_pos.copy()
+    tx[:, 2:] += dz
+    rx[:, 2:] += dz
+    return h, tx, rx
+
+
+def _radar_heights(rec: ScanRecords, x: np.ndarray, a: np.ndarray, h_pos: np.ndarray, config: ChainConfig,
+                   result: ChainResult) -> np.ndarray:
+    """CMP heights [m] corrected by the smoothed air-soil echo estimate; height agreement stats to result."""
+    cnt = result.counts
+    cmp_xy0 = 0.5 * (rec.tx_pos[:, :2] + rec.rx_pos[:, :2])
+    h_rad, ok = estimate_height(x, rec.t0, rec.dt, a, h_prior=h_pos)
+    sweeps = rec.sweep if rec.sweep is not None else np.zeros(rec.n_scans, np.int64)
+    h, used = smoothed_correction(h_pos, h_rad, ok, sweeps, cmp_xy0, rec.time,
+                                  config.height_smoothing, config.max_height_correction)
+    cnt["height_corrected"] = cnt.get("height_corrected", 0) + int(np.count_nonzero(used))
+    rms_rf = compare_heights(h_rad, rec.height_agl)
+    rms_pos = compare_heights(h_rad, h_pos)
+    if rms_pos is not None:
+        cnt["radar_vs_position_height_rms_m"] = rms_pos
+    if rms_rf is not None:
+        cnt["radar_vs_rangefinder_height_rms_m"] = rms_rf
+        result.notes.append(f"radar vs rangefinder height rms {rms_rf * 100:.1f} cm")
+    return h
+
+
+def _shift_to_reference(rec: ScanRecords, x: np.ndarray, h: np.ndarray, a: np.ndarray, tx: np.ndarray,
+                        rx: np.ndarray, h_ref: float, config: ChainConfig, cnt: dict[str, Any]) -> tuple:
+    """Stage 4: traces shifted to h_ref [m] (scans beyond max_height_dev dropped); (rec, x, t0 [s], tx, rx).
+
+    Before the clutter filters: with every trace at h_ref the surface echo is flat along the track, so the
+    average subtraction and the SVD filter remove it (rank one) instead of smearing it.
+    """
+    x, t0s, valid = shift_to_height(x, rec.dt, rec.t0, h, h_ref, a, config.max_height_dev)
+    cnt["dropped_height_dev"] = cnt.get("dropped_height_dev", 0) + int(np.count_nonzero(~valid))
+    rec = rec.select(valid)
+    x, h, tx, rx = x[valid], h[valid], tx[valid], rx[valid]
+    tx[:, 2] += h_ref - h
+    rx[:, 2] += h_ref - h
+    return rec, x, t0s, tx, rx
+
+
+def _subtract_average(rec: ScanRecords, x: np.ndarray, config: ChainConfig) -> np.ndarray:
+    """Stage 5: mean trace removed per channel, or per channel and sweep (config.average_scope)."""
+    if config.average_scope == "sweep" and rec.sweep is not None:
+        groups = track_keys(rec)
+    else:
+        groups = rec.channel
+    return subtract_average(x, groups)
+
+
+def _svd_clutter_filter(rec: ScanRecords, x: np.ndarray, cmp_xy: np.ndarray, spacing: float, config: ChainConfig,
+                        cnt: dict[str, Any]) -> np.ndarray:
+    """Stage 6a: distance-based SVD clutter filter per track (no-op with svd_components = 0)."""
+    if config.svd_components > 0:
+        x, srep = svd_filter(x, cmp_xy, track_keys(rec), rec.time, config.svd_distance,
+                             config.svd_components, step=spacing)
+        cnt["svd_windows"] = cnt.get("svd_windows", 0) + srep["windows"]
+    return x
+
+
+def _to_monostatic(rec: ScanRecords, x: np.ndarray, t0s: float, h_ref: float, a_ch: np.ndarray,
+                   config: ChainConfig) -> np.ndarray:
+    """Stage 6b: bistatic -> equivalent monostatic traces per channel (half offsets a_ch [m])."""
+    xs = x.copy()
+    for c in np.unique(rec.channel):
+        sel = rec.channel == c
+        xs[sel] = bistatic_to_monostatic(x[sel], t0s, rec.dt, h_ref, float(a_ch[c]), config.eps_r)
+    return xs
 
 
 def image_grid(records: ScanRecords, config: ChainConfig) -> tuple[np.ndarray, np.ndarray]:
