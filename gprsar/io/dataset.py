@@ -688,6 +688,10 @@ class _Layout:
         self.n_rows = max(lengths.values())
         nc = _attr_to_python(f.attrs["n_scans_complete"]) if has_counter else self.n_rows
         shortest = min(lengths, key=lengths.get)
+        if self.writer_open and isinstance(nc, int) and not isinstance(nc, bool) and nc > lengths[shortest]:
+            # a live file read while its writer appends: the counter can be seen before the new extents (HDF5
+            # metadata reaches a reader in pieces); every visible row is below the counter, so it is complete
+            nc = lengths[shortest]
         if isinstance(nc, bool) or not isinstance(nc, int) or nc < 0 or nc > lengths[shortest]:
             raise DatasetFormatError(f"{path}: root attribute n_scans_complete = {nc!r} is not in [0, "
                                      f"{lengths[shortest]}] (rows in /scans/{shortest})")
