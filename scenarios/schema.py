@@ -21,6 +21,7 @@ from gprsar.config.scene_schema import (
     build_radar,
     build_scene,
     check_scene_sections,
+    scene_to_dict,
 )
 from gprsar.chain.pipeline import ChainConfig, Method
 from gprsar.config.validator import (
@@ -239,40 +240,13 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     def opt(d: dict[str, Any]) -> dict[str, Any]:
         return {k: v for k, v in d.items() if v is not None}
 
-    sc = s.scene
-    tr = sc.terrain
-    terrain: dict[str, Any] = {"kind": tr.kind}
-    if tr.kind == "slope":
-        terrain |= {"slope_x": tr.slope_x, "slope_y": tr.slope_y}
-    elif tr.kind == "bumps":
-        terrain |= {"bump_height": tr.bump_height, "bump_wavelength": tr.bump_wavelength}
-    elif tr.kind == "ruts":
-        terrain |= {"rut_depth": tr.rut_depth, "rut_width": tr.rut_width, "rut_centres_x": list(tr.rut_centres_x)}
-    targets = []
-    for t in sc.targets:
-        d: dict[str, Any] = {"id": t.id, "label": t.label, "shape": t.shape, "material": t.material,
-                             "x": t.x, "y": t.y, "depth": t.depth}
-        sizes = {"disk": ("diameter", "height"), "sphere": ("diameter",), "box": ("length", "width", "height"),
-                 "cylinder": ("diameter", "length") if t.length > 0 else ("diameter", "height")}[t.shape]
-        d |= {k: getattr(t, k) for k in sizes}
-        if t.material == "dielectric":
-            d |= {"eps_r": t.eps_r, "sigma": t.sigma}
-        d |= {"yaw_deg": t.yaw_deg, "tilt_deg": t.tilt_deg}
-        targets.append(d)
-    r = s.radar
     f = s.flight
     w = s.wind
     rtk = s.sensors.rtk
     return {
         "name": s.name, "description": s.description, "seed": s.seed,
         "area": {"x_min": s.area.x_min, "x_max": s.area.x_max, "y_min": s.area.y_min, "y_max": s.area.y_max},
-        "terrain": terrain,
-        "soil": {"layers": [opt({"eps_r": l.eps_r, "sigma": l.sigma, "thickness": l.thickness})
-                            for l in sc.layers]},
-        "surface": {"rms_height": sc.surface.rms_height, "correlation_length": sc.surface.correlation_length},
-        "clutter": dict(vars(sc.clutter)),
-        "targets": targets,
-        "radar": dict(vars(r)),
+        **scene_to_dict(s.scene, s.radar),
         "flight": opt({k: getattr(f, k) for k in vars(f) if k not in ("scheme_kind", "dx")}),
         "wind": {"mean_speed": w.mean_speed, "direction_deg": w.direction_deg, "turbulence": w.turbulence,
                  "random_gust_rate": w.random_gust_rate, "random_gust_amplitude": list(w.random_gust_amplitude),

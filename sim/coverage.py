@@ -41,11 +41,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gprsar.radar.array_presets import ArrayGeometry, array_preset
+from gprsar.radar.array_presets import ArrayGeometry
 from gprsar.radar.sampling_criterion import sampling_interval
 from sim.plan.heading import DEFAULT_HEADING, Heading, check_heading
 from sim.plan.survey_plan import SurveyPlan
-from sim.plan.sweep_patterns import F_MAX_DEFAULT, cmp_offsets_across, lambda_min, parse_area, plan_survey
+from sim.plan.sweep_patterns import F_MAX_DEFAULT, cmp_offsets_across, lambda_min, plan_survey
 
 MASK_ALONG = 2.0  # masked-SAR mask length along-track, seed 001 Sec. II-B [m]
 MASK_ACROSS = 1.0  # mask width across-track [m]

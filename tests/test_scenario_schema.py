@@ -12,7 +12,7 @@ import pytest
 
 from gprsar.config import ConfigError, load_scene_file, load_targets_file, read_scene_file
 from gprsar.config.scene_schema import targets_overlap
-from gprsar.config.validator import Field, Report, Table, TableArray, check_table, describe, toml_literal, toml_text
+from gprsar.config.validator import Field, Report, Table, TableArray, check_table
 from gprsar.radar.config import RadarConfig
 from gprsar.scene import Target, topp_permittivity
 from scenarios.overrides import (
@@ -25,8 +25,6 @@ from scenarios.overrides import (
 from scenarios.schema import (
     load_scenario,
     scenario_reference_markdown,
-    scenario_to_dict,
-    scenario_to_toml,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -322,35 +320,7 @@ def test_water_content_uses_topp_and_sets_focusing_permittivity(tmp_path):
     assert s.processing.eps_r == pytest.approx(10.1164) and s.scene.layers[1].thickness is None
 
 
-@pytest.mark.parametrize("name", ["minimal", "landmines", "ied", "initial"])
-def test_round_trip_through_toml_gives_an_equal_scenario(tmp_path, name):
-    src = MINIMAL if name == "minimal" else SCEN / f"{name}.toml"
-    s = load_scenario(src)
-    out = tmp_path / f"{name}.toml"
-    out.write_text(scenario_to_toml(s))
-    again = load_scenario(out)
-    assert again == replace(s, source_path=out)
-    assert tomllib.loads(out.read_text()) == scenario_to_dict(s)
-
-
-@pytest.mark.parametrize("v", [0.1, 1 / 3, 1e-7, 3e9, 1.66667e-10, 123456.0, 100000.0, -0.0, 5e-324, 1e300,
-                               math.inf, -math.inf, 0, -7, True, False, 'a"b\\c\nd', "", [1, 2.5, -3e-9],
-                               ("x", 2)])
-def test_toml_literal_reads_back_exactly(v):
-    got = tomllib.loads(f"x = {toml_literal(v)}")["x"]
-    assert got == (list(v) if isinstance(v, tuple) else v) and type(got) is (list if isinstance(v, tuple) else type(v))
-    if isinstance(v, float):
-        assert math.copysign(1.0, got) == math.copysign(1.0, v)
-
-
-def test_toml_literal_short_forms_and_refusals():
-    assert [toml_literal(x) for x in (3e9, 1.5e-5, 0.05, 700.0)] == ["3e9", "1.5e-5", "0.05", "700.0"]
-    assert describe([1.23456789e-5, 2.0]) == "[1.23456789e-05, 2.0]"  # messages show every digit (was 1.23457e-5)
-    for bad in (None, {"a": 1}, object()):
-        with pytest.raises(ValueError, match="cannot write"):
-            toml_literal(bad)
-    text = toml_text({"a": 1, "t": {"x": 0.5, "u": {"y": "s"}}, "arr": [{"k": 1}, {"k": 2}]})
-    assert tomllib.loads(text) == {"a": 1, "t": {"x": 0.5, "u": {"y": "s"}}, "arr": [{"k": 1}, {"k": 2}]}
+# (every library scenario and example file round-trips: tests/test_scenario_registry.py)
 
 
 # ---- the validator on its own ----

@@ -22,6 +22,7 @@ from gprsar.config.validator import (
     describe,
     fmt,
     read_toml,
+    toml_text,
     valid,
 )
 from gprsar.radar.array_presets import PRESETS
@@ -395,6 +396,54 @@ def load_targets_file(path: str | Path) -> tuple[Target, ...]:
         report.add("targets", "at least one [[targets]] table", "none")
     report.raise_if_any()
     return tuple(build_target(t) for t in checked["targets"])
+
+
+def target_to_dict(t: Target) -> dict[str, Any]:
+    """One [[targets]] table of a Target, with the size keys of its shape and every orientation key."""
+    d: dict[str, Any] = {"id": t.id, "label": t.label, "shape": t.shape, "material": t.material,
+                         "x": t.x, "y": t.y, "depth": t.depth}
+    sizes = {"disk": ("diameter", "height"), "sphere": ("diameter",), "box": ("length", "width", "height"),
+             "cylinder": ("diameter", "length") if t.length > 0 else ("diameter", "height")}[t.shape]
+    d |= {k: getattr(t, k) for k in sizes}
+    if t.material == "dielectric":
+        d |= {"eps_r": t.eps_r, "sigma": t.sigma}
+    return d | {"yaw_deg": t.yaw_deg, "tilt_deg": t.tilt_deg}
+
+
+def scene_to_dict(scene: Scene, radar: RadarConfig) -> dict[str, Any]:
+    """The scene sections and [radar] as TOML-shaped tables with every key explicit (load back equal)."""
+    tr = scene.terrain
+    terrain: dict[str, Any] = {"kind": tr.kind}
+    if tr.kind == "slope":
+        terrain |= {"slope_x": tr.slope_x, "slope_y": tr.slope_y}
+    elif tr.kind == "bumps":
+        terrain |= {"bump_height": tr.bump_height, "bump_wavelength": tr.bump_wavelength}
+    elif tr.kind == "ruts":
+        terrain |= {"rut_depth": tr.rut_depth, "rut_width": tr.rut_width, "rut_centres_x": list(tr.rut_centres_x)}
+    layers = [{k: v for k, v in (("eps_r", la.eps_r), ("sigma", la.sigma), ("thickness", la.thickness))
+               if v is not None} for la in scene.layers]
+    return {"terrain": terrain, "soil": {"layers": layers},
+            "surface": {"rms_height": scene.surface.rms_height,
+                        "correlation_length": scene.surface.correlation_length},
+            "clutter": dict(vars(scene.clutter)), "targets": [target_to_dict(t) for t in scene.targets],
+            "radar": dict(vars(radar))}
+
+
+def _area_table(area: tuple[float, float, float, float] | None) -> dict[str, Any]:
+    return {} if area is None else {"area": dict(zip(("x_min", "x_max", "y_min", "y_max"), area))}
+
+
+def scene_file_to_toml(f: SceneFile) -> str:
+    """A scene file as TOML text with every key explicit (read_scene_file reads it back equal)."""
+    return toml_text({"name": f.name, "description": f.description, **_area_table(f.area),
+                      **scene_to_dict(f.scene, f.radar)})
+
+
+def targets_file_to_toml(targets: tuple[Target, ...], name: str, description: str = "",
+                         area: tuple[float, float, float, float] | None = None) -> str:
+    """A surveyed-lane file ([[targets]], optional [area]) as TOML text (load_targets_file reads it back equal)."""
+    return toml_text({"name": name, "description": description, **_area_table(area),
+                      "targets": [target_to_dict(t) for t in targets]})
 
 
 def _try_target(t: dict[str, Any]) -> Target | None:

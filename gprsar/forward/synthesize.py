@@ -58,10 +58,6 @@ import scipy.fft
 from gprsar.forward.antenna import VivaldiPattern
 from gprsar.forward.kernels import subsurface_kernel, surface_facets_kernel
 from gprsar.forward.synthesis_setup import HASH_CELL, SynthesisSetup, setup_synthesis
-# re-exported from their former home here
-from gprsar.forward.synthesis_setup import (DISPERSIVE_LOSS_TANGENT, FINE_DT_MAX, MAX_LOSS_BINS,  # noqa: F401
-                                            PAD_TIME, RING_DECAY, RING_N, SURFACE_FACETS_PER_LAMBDA,  # noqa: F401
-                                            footprint_radius, specular_points, subsurface_radius)  # noqa: F401
 from gprsar.forward.waveforms import mseq_modulate, tukey_band
 from gprsar.radar.array_presets import ArrayGeometry
 from gprsar.radar.config import RadarConfig

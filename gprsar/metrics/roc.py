@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
 
 from gprsar.image import Image3D
 from gprsar.detect.cfar import cfar_alpha, cfar_statistic

@@ -21,7 +21,6 @@ from sim.flight.airframe import Airframe, m600_pro
 from sim.flight.controller import CascadeController, ControllerGains
 from sim.flight.estimator import EstimatorConfig
 from sim.flight.flight_core import REF_COLUMNS, FlightCore, ImuModel, RangefinderModel, RtkModel, WindModel
-from sim.flight.flight_core import truth_kernel  # noqa: F401 (re-exported from its former home here)
 from sim.flight.flight_log import FlightLog
 from sim.flight.mjcf import FlightModel, build_model
 from sim.flight.reference import build_reference
