@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import resource
-import sys
-import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -14,6 +11,8 @@ from typing import Any, Callable
 
 from rich.console import Console
 from rich.table import Table
+
+from gprsar.stage_timing import StageSample, StageTiming, peak_rss_mb  # noqa: F401 (peak_rss_mb re-exported)
 
 _RUN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 
@@ -78,24 +77,14 @@ class RunDir:
         return f"RunDir({str(self.path)!r})"
 
 
-def peak_rss_mb() -> float:
-    """Peak resident set size of this process so far [MiB]."""
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return peak / (1024.0 * 1024.0) if sys.platform == "darwin" else peak / 1024.0  # bytes on macOS, KiB on Linux
-
-
 class StageTimer:
-    """Times named stages (wall time [s], growth of the peak RSS [MiB]) and shows a rich status line for each."""
+    """Rich status line and a printed line per stage over gprsar.stage_timing.StageTiming (seconds, RSS growth)."""
 
     def __init__(self, console: Console | None = None, *, show: bool = True) -> None:
         """Start the run clock; `show` False keeps it silent."""
         self.console = console or Console(stderr=True)
         self.show = show
-        self._t_start = time.perf_counter()
-        self._t_last_end = self._t_start
-        self._seconds: dict[str, float] = {}
-        self._rss: dict[str, float] = {}
-        self._active: str | None = None
+        self._timing = StageTiming(reserved=("total",))
 
     @contextmanager
     def stage(self, name: str) -> Iterator[Callable[[float, float], None]]:
@@ -103,48 +92,39 @@ class StageTimer:
 
         The block receives a `progress(done, total)` callback that shows the stage's percentage on the status line.
         """
-        if not name or name == "total":
-            raise ValueError(f"stage name {name!r} is empty or reserved")
-        if self._active is not None:
-            raise ValueError(f"stage {name!r} started inside stage {self._active!r}; stages may not nest")
-        self._active = name
-        rss0 = peak_rss_mb()
-        t0 = time.perf_counter()
-        status = self.console.status(f"[bold]{name}[/] ...") if self.show else None
-        ok = False
-        def progress(done: float, total: float) -> None:
-            if status is not None and total > 0:
-                status.update(f"[bold]{name}[/] ... {min(100.0, 100.0 * done / total):3.0f} %")
-
+        sample: StageSample | None = None
         try:
-            if status is not None:
-                status.start()
-            yield progress
-            ok = True
+            with self._timing.stage(name) as sample:
+                status = self.console.status(f"[bold]{name}[/] ...") if self.show else None
+
+                def progress(done: float, total: float) -> None:
+                    if status is not None and total > 0:
+                        status.update(f"[bold]{name}[/] ... {min(100.0, 100.0 * done / total):3.0f} %")
+
+                try:
+                    if status is not None:
+                        status.start()
+                    yield progress
+                finally:
+                    if status is not None:
+                        status.stop()
         finally:
-            if status is not None:
-                status.stop()
-            t1 = time.perf_counter()
-            dt, drss = t1 - t0, max(0.0, peak_rss_mb() - rss0)
-            self._seconds[name] = self._seconds.get(name, 0.0) + dt
-            self._rss[name] = max(self._rss.get(name, 0.0), drss)
-            self._t_last_end = t1
-            self._active = None
-            if self.show:
-                mark = "[green]done[/]" if ok else "[red]failed[/]"
-                self.console.print(f"{mark} {name:<16} {dt:9.2f} s   peak RSS +{drss:7.1f} MiB")
+            if sample is not None and self.show:
+                mark = "[green]done[/]" if sample.ok else "[red]failed[/]"
+                self.console.print(f"{mark} {name:<16} {sample.seconds:9.2f} s   peak RSS "
+                                   f"+{sample.rss_growth_mb:7.1f} MiB")
 
     __call__ = stage
 
     @property
     def timings(self) -> dict[str, float]:
         """Seconds per stage plus 'total' (from the timer's start to the end of the last stage) for report.json."""
-        return {**self._seconds, "total": self._t_last_end - self._t_start}
+        return {**self._timing.seconds, "total": self._timing.span_s}
 
     @property
     def peak_rss_growth_mb(self) -> dict[str, float]:
         """Largest growth of the process's peak RSS during each stage [MiB]."""
-        return dict(self._rss)
+        return dict(self._timing.rss_growth_mb)
 
 
 def _cell(value: Any) -> str:

@@ -25,7 +25,8 @@ def peak_xyz(img):
 
 @pytest.mark.parametrize("coreg", [True, False])
 def test_chain_focuses_buried_point(flight, coreg):
-    res = run_chain(flight, ChainConfig(eps_r=4.0, coreg=coreg))
+    seen: list[str] = []
+    res = run_chain(flight, ChainConfig(eps_r=4.0, coreg=coreg), progress=lambda name, sec: seen.append(name))
     img = res.images["psm"]
     err = np.abs(peak_xyz(img) - np.array(TARGET[:3]))
     assert err[0] <= 0.05 and err[1] <= 0.05 and err[2] <= 0.01 + 1e-9
@@ -33,6 +34,8 @@ def test_chain_focuses_buried_point(flight, coreg):
     assert res.counts["n_selected"] < flight.n_scans and res.counts["n_dropped_oversampled"] > 0
     assert res.counts["height_corrected"] > 0.9 * res.counts["n_selected"]
     assert set(res.timings) >= {"subsampling", "svd_filter", "height_shift", "interpolation", "psm"}
+    assert set(seen) == set(res.timings) == set(res.peak_mb)  # progress per stage; traced peaks (trace_memory)
+    assert min(res.peak_mb.values()) >= 0.0 and min(res.timings.values()) >= 0.0
     assert ("psm" in res.coreg_shift) == coreg
     # the surface echo is gone: the strongest response near z = 0 is far below the target peak
     k0 = img.slice_index(0.0)

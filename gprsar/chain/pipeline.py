@@ -23,7 +23,6 @@ per cell over those that cover it. Equalization weights are per direction and ch
 from __future__ import annotations
 
 import math
-import time
 import tracemalloc
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -45,6 +44,7 @@ from gprsar.chain.phase_shift_migration import bistatic_to_monostatic, psm_image
 from gprsar.chain.subsampling import sampling_interval, select_scans, track_keys
 from gprsar.chain.svd_filter import svd_filter
 from gprsar.io.records import ScanRecords
+from gprsar.stage_timing import StageTiming
 
 Method = Literal["psm", "masked-sar", "both"]
 
@@ -135,26 +135,22 @@ class PreparedScans:
 
 
 class _Stages:
-    """Times each stage and records its traced peak memory."""
+    """The chain's stage timer: adds each stage's seconds and traced peak memory to the ChainResult."""
 
     def __init__(self, result: ChainResult, progress: Callable[[str, float], None] | None) -> None:
         self.result = result
         self.progress = progress
-        self.tracing = tracemalloc.is_tracing()
+        self.timing = StageTiming(trace_memory=tracemalloc.is_tracing())  # traced only inside run_chain's trace
 
     @contextmanager
     def __call__(self, name: str):
-        if self.tracing:
-            tracemalloc.reset_peak()
-        t = time.perf_counter()
-        yield
-        dt = time.perf_counter() - t
-        self.result.timings[name] = self.result.timings.get(name, 0.0) + dt
-        if self.tracing:
-            mb = tracemalloc.get_traced_memory()[1] / 2**20
-            self.result.peak_mb[name] = max(self.result.peak_mb.get(name, 0.0), mb)
+        with self.timing.stage(name) as s:
+            yield
+        self.result.timings[name] = self.result.timings.get(name, 0.0) + s.seconds
+        if s.traced_peak_mb is not None:
+            self.result.peak_mb[name] = max(self.result.peak_mb.get(name, 0.0), s.traced_peak_mb)
         if self.progress is not None:
-            self.progress(name, dt)
+            self.progress(name, s.seconds)
 
 
 def channel_half_offsets(records: ScanRecords) -> np.ndarray:
