@@ -15,9 +15,9 @@ from typing import Any
 
 from gprsar.radar.array_presets import array_preset
 from gprsar.scene import Terrain
-from sim.flight.bench_flight import landmines_u20_plan
 from sim.flight.realism import flight_realism
 from sim.flight.simulate import fly_survey
+from sim.plan.reference_missions import landmines_u20_plan
 from sim.plan.survey_plan import SurveyPlan
 from sim.sense.imu import ImuConfig
 from sim.sense.rangefinder import RangefinderConfig
