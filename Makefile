@@ -66,7 +66,7 @@ realism: $(STAMP) ## flight-path realism (AGL std, cross-track, tilt) of the U-2
 	$(PY) -m sim.flight.realism_vs_wind
 
 bench: $(STAMP) ## speed benchmarks -> runs/bench/bench.json, table beside the published figures
-	$(PY) -m scenarios.bench
+	$(PY) -m scenarios.benchmarks
 
 regress: $(STAMP) ## reduced scenario vs the committed PSCR/timing baseline [UPDATE=1 rewrites it]
 	$(PY) -m scenarios.regress $(if $(filter 1 yes true,$(UPDATE)),--update)

@@ -64,7 +64,7 @@ for _name, _module, _help in (
     ("plan", "sim.plan.__main__", "plan a U-dx / 3X-dx survey; export a QGroundControl .plan and MAVLink items"),
     ("coverage", "sim.coverage", "samples-per-cell coverage of a planned scheme or of a flown dataset"),
     ("realism", "sim.flight.realism_vs_wind", "flown-path realism of the U-20 mission from calm to severe wind"),
-    ("bench", "scenarios.bench", "run the speed benchmarks into runs/bench/bench.json"),
+    ("bench", "scenarios.benchmarks.run", "run the speed benchmarks into runs/bench/bench.json"),
     ("regress", "scenarios.regress", "reduced scenario compared with the committed PSCR/timing baseline"),
     ("paper", "scenarios.paper", "the seed papers' tables (scheme comparison, timings, PSCR) reproduced"),
 ):

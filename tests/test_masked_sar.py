@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from gprsar.chain.bench_masked_sar import bench_masked_sar_ied
+from scenarios.benchmarks.masked_sar import bench_masked_sar_ied
 from gprsar.chain.masked_sar import analytic_traces, masked_sar_image, scans_in_mask_count
 from gprsar.scene import C0
 

@@ -2,5 +2,6 @@
 
 Entry point: `gprsar.forward.synthesize.synthesize(scene, radar, geometry, tx_pos_enu, rx_pos_enu, channel, ...)`.
 Modules: refraction (Snell ray solver), layered_media (Fresnel, losses, interface echoes), waveforms,
-antenna (beam pattern), targets, clutter, rough_surface, kernels (numba), bench_forward, __main__ (CLI).
+antenna (beam pattern), targets, clutter, rough_surface, kernels (numba), __main__ (CLI); its speed
+benchmark is scenarios.benchmarks.forward.
 """

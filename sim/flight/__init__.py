@@ -2,5 +2,6 @@
 
 airframe (M600 Pro-class parameters) -> mjcf (model) -> aerodynamics (xfrc_applied wrench) -> estimator
 (RTK + IMU + rangefinder) -> controller (cascade + mixer) on reference (path from the plan); simulate.fly_survey
-runs it and returns a flight_log.FlightLog; realism and bench_flight evaluate it (figures: scenarios.figures).
+runs it and returns a flight_log.FlightLog; realism evaluates it (figures: scenarios.figures; speed benchmark:
+scenarios.benchmarks.flight).
 """

@@ -1,9 +1,10 @@
-"""Benchmark: synthesise the landmine survey (seed 001 Sec. VI) with the 3x4 array over straight sweeps.
+"""Benchmark: `gprsar.forward.synthesize.synthesize` on the landmine survey (seed 001 Sec. VI), 3x4 array.
 
 Positions are generated here (the integrated run uses the flight twin's): U-20 straight sweeps along y, 0.2 m
 apart, at 1.5 m, 2.33 cm along-track per 2-channel acquisition step, the array's 6-step switching sequence
-(12 channels), alternate sweeps flown backwards (yaw flipped). The scene is scenarios/landmines.toml
-(15 targets, stones, 1 cm rms rough surface over the 4.5 m x 12 m area). Timing excludes one small warm-up call
+(12 channels), alternate sweeps flown backwards (yaw flipped). Scene, radar, array, seed and area are the
+landmines scenario's (scenarios/landmines.toml: 15 targets, stones, 1 cm rms rough surface over the 4.5 m x
+12 m area), passed to synthesize as the scenario runner passes them. Timing excludes one small warm-up call
 (numba compilation / cache load). peak_mb is the process's peak resident set size (ru_maxrss).
 """
 
@@ -11,15 +12,13 @@ from __future__ import annotations
 
 import math
 import os
-import resource
 import time
-from pathlib import Path
 
 import numpy as np
 
+from gprsar.forward.synthesize import synthesize
 from gprsar.radar.array_presets import ArrayGeometry, array_preset
-
-LANDMINES_TOML = Path(__file__).resolve().parents[2] / "scenarios" / "landmines.toml"
+from gprsar.stage_timing import StageTiming, peak_rss_mb
 
 
 def sweep_positions(geometry: ArrayGeometry, x_sweeps: np.ndarray, y_min: float, y_max: float, height: float,
@@ -47,22 +46,24 @@ def sweep_positions(geometry: ArrayGeometry, x_sweeps: np.ndarray, y_min: float,
 
 
 def bench_forward_landmines_array() -> dict:
-    """Time the landmine survey synthesis (~50,000 A-scans x 512 samples); returns the bench record."""
-    from gprsar.config.scene_schema import load_scene_file
-    from gprsar.forward.synthesize import synthesize
+    """Time the landmine survey synthesis (~50,000 A-scans x 512 samples) [s]; returns the bench record."""
+    from scenarios.overrides import find_scenario
+    from scenarios.schema import load_scenario
 
-    scene, radar = load_scene_file(LANDMINES_TOML)
-    geom = array_preset("array-3x4")
+    s = load_scenario(find_scenario("landmines"))
+    scene, radar = s.scene, s.radar
+    geom = array_preset(radar.array)
     x_sweeps = np.arange(-1.2, 5.6 + 1e-9, 0.2)
     tx, rx, ch, q = sweep_positions(geom, x_sweeps, -2.0, 14.5, 1.5, 0.0233)
-    area = (-2.0, 6.5, -3.0, 15.5)
-    synthesize(scene, radar, geom, tx[:64], rx[:64], ch[:64], q[:64], seed=1, area=area)  # warm-up
-    t0 = time.perf_counter()
+    area = s.area.bounds
+    synthesize(scene, radar, geom, tx[:64], rx[:64], ch[:64], q[:64], seed=s.seed, area=area)  # warm-up
+    timing = StageTiming()
     c0 = time.process_time()
-    res = synthesize(scene, radar, geom, tx, rx, ch, q, seed=1, area=area)
-    sec = time.perf_counter() - t0
+    with timing.stage("synthesize"):
+        res = synthesize(scene, radar, geom, tx, rx, ch, q, seed=s.seed, area=area)
+    sec = timing.seconds["synthesize"]
     cpu = time.process_time() - c0
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    peak_mb = peak_rss_mb()
     info = res.info
     return {
         "name": "forward_landmines_array",
@@ -70,12 +71,15 @@ def bench_forward_landmines_array() -> dict:
         "peak_mb": peak_mb,
         "params": {"n_scans": int(tx.shape[0]), "n_samples": radar.n_samples, "n_targets": len(scene.targets),
                    "n_items": info["n_items"], "n_clutter": info["n_points"],
-                   "n_surface_cells": info["n_surface_cells"], "cpus": os.cpu_count()},
-        "note": (f"cpu {cpu:.1f} s, load {os.getloadavg()[0]:.1f}; kernels {info['kernel_s']:.1f} s "
+                   "n_surface_cells": info["n_surface_cells"], "array": geom.name, "seed": s.seed,
+                   "area": list(area), "cpus": os.cpu_count()},
+        "note": (f"synthesize; cpu {cpu:.1f} s, load {os.getloadavg()[0]:.1f}; kernels {info['kernel_s']:.1f} s "
                  f"(surface {info['surface_kernel_s']:.1f} s); U-20 sweeps {x_sweeps.size} x {geom.name}; "
                  "warm-up excluded"),
     }
 
 
 if __name__ == "__main__":
-    print(bench_forward_landmines_array())
+    import json
+
+    print(json.dumps(bench_forward_landmines_array()))

@@ -1,25 +1,31 @@
-"""Benchmark: masked SAR on a synthetic survey the size of seed 000's IED scenario (Sec. 4.2, Table 4).
+"""Benchmark: `gprsar.chain.masked_sar.masked_sar_image` on a survey the size of seed 000's IED scenario.
 
-Image 4.5 m x 12 m at 0.05 m (91 x 241 columns) x 41 slices (0 to -0.40 m, 0.01 m); 25,625 positions in 91
-along-track sweeps 0.05 m apart (so 4.3 cm along-track, the spacing that gives the published count), 1.5 m
-height with jitter, one TX and two RX (51,250 A-scans of 450 samples at 50 ps, band 0.6-3 GHz), eps_r = 4,
-mask 2 m x 2 m. Traces are thermal noise plus a few point echoes at their exact refracted delays. Published:
-88,852 s on an i7-8750H laptop (masked SAR, original measurements, co-registration).
+Seed 000 Sec. 4.2, Table 4. Image 4.5 m x 12 m on the chain's grid (ChainConfig dxy, z_min..z_max at dz: 91 x
+241 columns x 41 slices by default); 25,625 positions in 91 along-track sweeps 0.05 m apart (so 4.3 cm
+along-track, the spacing that gives the published count), 1.5 m height with jitter, one TX and two RX (51,250
+A-scans of 450 samples at 50 ps, band 0.6-3 GHz), eps_r = 4. The mask is the production default for this
+radar: ChainConfig's mask_along and the scenario default mask_across of the seed 000 single-1x2 radar
+(scenarios.schema.DEFAULT_MASK_ACROSS: 2 m x 2 m as published). Traces are thermal noise plus a few point
+echoes at their exact refracted delays. Published: 88,852 s on an i7-8750H laptop (masked SAR, original
+measurements, co-registration).
 """
 
 from __future__ import annotations
 
 import math
-import resource
 import time
-import tracemalloc
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from gprsar.chain.masked_sar import _analytic_planes, masked_sar_image, scans_in_mask_count
+from gprsar.chain.pipeline import ChainConfig
 from gprsar.chain.refraction_table import RefractionTable, one_way_time_exact
+from gprsar.stage_timing import StageTiming, peak_rss_mb
+from scenarios.schema import DEFAULT_MASK_ACROSS
+
+SEED000_ARRAY = "single-1x2"  # the seed 000 radar (one TX, two RX), whose default mask_across applies
 
 
 @dataclass(frozen=True)
@@ -83,30 +89,34 @@ def bench_masked_sar_ied(threads: int = 2, length: float = 12.0) -> dict:
 
 
 def _bench(length: float) -> dict:
+    cfg = ChainConfig()
+    mask_along, mask_across = cfg.mask_along, DEFAULT_MASK_ACROSS[SEED000_ARRAY]
     n_positions = int(round(25_625 * length / 12.0))
     sv = synthetic_ied_survey(n_positions=n_positions, length=length)
-    x = np.round(np.arange(91) * 0.05, 6)
-    y = np.round(np.arange(int(round(length / 0.05)) + 1) * 0.05, 6)
-    z = np.round(-0.01 * np.arange(41), 6)
-    args = dict(eps_r=sv.eps_r, mask_along=2.0, mask_across=2.0, f_min=sv.f_min, f_max=sv.f_max)
+    f_min, f_max = cfg.band if cfg.band else (sv.f_min, sv.f_max)  # as run_chain: the dataset's band
+    x = np.round(np.arange(int(round(4.5 / cfg.dxy)) + 1) * cfg.dxy, 6)
+    y = np.round(np.arange(int(round(length / cfg.dxy)) + 1) * cfg.dxy, 6)
+    z = np.round(cfg.z_axis(), 6)
+    args = dict(eps_r=sv.eps_r, mask_along=mask_along, mask_across=mask_across, f_min=f_min, f_max=f_max)
     # compile (or load the numba cache) outside the timed call
     masked_sar_image(sv.tx_pos[:64], sv.rx_pos[:64], sv.traces[:64], sv.t0, sv.dt, x[:2], y[:2], z[:2], **args)
-    tracemalloc.start()
-    t_start, c_start = time.perf_counter(), time.process_time()
-    img = masked_sar_image(sv.tx_pos, sv.rx_pos, sv.traces, sv.t0, sv.dt, x, y, z, **args)
-    seconds, cpu = time.perf_counter() - t_start, time.process_time() - c_start
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
+    timing = StageTiming(trace_memory=cfg.trace_memory)  # run_chain traces its stages' memory by default
+    c_start = time.process_time()
+    with timing.stage("masked_sar"):
+        img = masked_sar_image(sv.tx_pos, sv.rx_pos, sv.traces, sv.t0, sv.dt, x, y, z, **args)
+    seconds, cpu = timing.seconds["masked_sar"], time.process_time() - c_start
+    peak = timing.traced_peak_mb.get("masked_sar", float("nan"))
     # breakdown: the two preparation steps timed again on their own (CPU seconds)
     c0 = time.process_time()
-    re, _, _, _ = _analytic_planes(sv.traces, sv.dt, sv.f_min, sv.f_max, 16.0)
+    re, _, _, _ = _analytic_planes(sv.traces, sv.dt, f_min, f_max, 16.0)
     c1 = time.process_time()
     h = np.concatenate([sv.tx_pos[:, 2], sv.rx_pos[:, 2]])
-    RefractionTable.build(sv.eps_r, math.hypot(1.0, 1.0) + 0.13, float(h.min()), float(h.max()), z)
+    rho_max = math.hypot(mask_along / 2, mask_across / 2) + 0.13
+    RefractionTable.build(sv.eps_r, rho_max, float(h.min()), float(h.max()), z)
     c2 = time.process_time()
     cpu_analytic, cpu_table = c1 - c0, c2 - c1
     cpu_kernel = max(cpu - cpu_analytic - cpu_table, 0.0)
-    counts = scans_in_mask_count(sv.tx_pos, sv.rx_pos, x, y, 2.0, 2.0)
+    counts = scans_in_mask_count(sv.tx_pos, sv.rx_pos, x, y, mask_along, mask_across)
     pairs = float(counts.sum()) * z.size
     k = np.unravel_index(np.argmax(np.abs(img)), img.shape)
     nthr = numba.get_num_threads()
@@ -114,16 +124,16 @@ def _bench(length: float) -> dict:
         "name": "masked_sar_ied",
         "seconds": seconds,
         "cpu_seconds": cpu,
-        "peak_mb": peak / 2**20,
+        "peak_mb": peak_rss_mb(),
         "params": {"nx": x.size, "ny": y.size, "nz": z.size, "n_scans": int(sv.traces.shape[0]),
-                   "n_samples": int(sv.traces.shape[1]), "mask_m": [2.0, 2.0], "eps_r": sv.eps_r,
+                   "n_samples": int(sv.traces.shape[1]), "mask_m": [mask_along, mask_across], "eps_r": sv.eps_r,
                    "threads": nthr, "voxel_scan_pairs": pairs,
                    "kernel_cpu_ns_per_pair": cpu_kernel / pairs * 1e9,
                    "cpu_s_analytic": cpu_analytic, "cpu_s_table": cpu_table, "cpu_s_kernel": cpu_kernel,
                    "analytic_samples": list(re.shape),
-                   "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                   "traced_peak_mb": peak,
                    "peak_voxel": [float(x[k[0]]), float(y[k[1]]), float(z[k[2]])]},
-        "note": (f"bound by the backprojection kernel: {cpu_kernel:.1f} of {cpu:.1f} CPU s "
+        "note": (f"masked_sar_image; bound by the backprojection kernel: {cpu_kernel:.1f} of {cpu:.1f} CPU s "
                  f"({cpu_kernel / pairs * 1e9:.2f} ns per voxel-scan pair on one core, {pairs:.3g} pairs; "
                  f"per pair: bilinear (h, rho) delay lookups for both legs, then a gather of two complex "
                  f"samples and two complex FMAs, the gather loop does not vectorise); analytic signal "

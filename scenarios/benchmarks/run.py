@@ -1,5 +1,8 @@
 """`make bench`: every speed target of the project, one JSON record each, in runs/bench/bench.json.
 
+`python -m scenarios.benchmarks` (this module's main). Every entry times the production functions with their
+production defaults (see scenarios.benchmarks).
+
 Each benchmark runs in its own subprocess so that its peak memory (ru_maxrss of the child) is its own and a
 crash in one does not hide the others. A record is `{"name", "seconds", "peak_mb", "params", "note"}` plus
 `target_s` / `published_s` where the issue names them. The table printed at the end puts each figure beside
@@ -12,27 +15,27 @@ import argparse
 import importlib
 import json
 import os
-import resource
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any, Callable
 
+from gprsar.stage_timing import StageTiming, peak_rss_mb
+
 # name -> (module:function, target, published figure, what the target means)
 BENCHMARKS: dict[str, tuple[str, float | None, float | None, str]] = {
-    "flight_landmines_u20": ("sim.flight.bench_flight:bench_flight", 50.0, None, "real-time factor >= 50"),
-    "forward_landmines_array": ("gprsar.forward.bench_forward:bench_forward_landmines_array", 20.0, None,
+    "flight_landmines_u20": ("scenarios.benchmarks.flight:bench_flight", 50.0, None, "real-time factor >= 50"),
+    "forward_landmines_array": ("scenarios.benchmarks.forward:bench_forward_landmines_array", 20.0, None,
                                 "<= 20 s, <= 4 GB"),
-    "interp_ied": ("gprsar.chain.bench_chain:bench_interp_ied", 0.5, 0.89, "<= 0.5 s"),
-    "psm_ied": ("gprsar.chain.bench_chain:bench_psm_ied", None, 7.58, "PSM without co-registration"),
-    "psm_coreg_ied": ("gprsar.chain.bench_chain:bench_psm_coreg_ied", 2.0, 14.47, "<= 2 s"),
-    "masked_sar_ied": ("gprsar.chain.bench_masked_sar:bench_masked_sar_ied", 60.0, 88917.0, "<= 60 s"),
-    "live_update_ied": ("gprsar.chain.bench_chain:bench_live_update_ied", 2.0, None,
+    "interp_ied": ("scenarios.benchmarks.chain:bench_interp_ied", 0.5, 0.89, "<= 0.5 s"),
+    "psm_ied": ("scenarios.benchmarks.chain:bench_psm_ied", None, 7.58, "PSM without co-registration"),
+    "psm_coreg_ied": ("scenarios.benchmarks.chain:bench_psm_coreg_ied", 2.0, 14.47, "<= 2 s"),
+    "masked_sar_ied": ("scenarios.benchmarks.masked_sar:bench_masked_sar_ied", 60.0, 88917.0, "<= 60 s"),
+    "live_update_ied": ("scenarios.benchmarks.chain:bench_live_update_ied", 2.0, None,
                         "live image update after one new 12 m sweep <= 2 s"),
-    "scenario_landmines": ("scenarios.bench_scenario:bench_scenario_landmines", 180.0, None,
+    "scenario_landmines": ("scenarios.benchmarks.scenario:bench_scenario_landmines", 180.0, None,
                            "end to end <= 180 s, <= 8 GB"),
-    "chain_landmines_array": ("scenarios.bench_scenario:bench_chain_landmines_array", 20.0, None, "<= 20 s"),
+    "chain_landmines_array": ("scenarios.benchmarks.scenario:bench_chain_landmines_array", 20.0, None, "<= 20 s"),
 }
 
 
@@ -44,11 +47,12 @@ def _resolve(spec: str) -> Callable[[], dict[str, Any]]:
 def run_one(name: str) -> dict[str, Any]:
     """Run one benchmark in this process and return its record (seconds, peak MB of this process)."""
     spec, target, published, meaning = BENCHMARKS[name]
-    t = time.perf_counter()
-    rec = dict(_resolve(spec)())
-    rec.setdefault("seconds", time.perf_counter() - t)
+    timing = StageTiming()
+    with timing.stage(name):
+        rec = dict(_resolve(spec)())
+    rec.setdefault("seconds", timing.seconds[name])
     rec["name"] = name
-    rec["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    rec["peak_mb"] = peak_rss_mb()
     rec.setdefault("params", {})
     rec.setdefault("note", "")
     rec["target"] = target
@@ -59,7 +63,7 @@ def run_one(name: str) -> dict[str, Any]:
 
 def run_isolated(name: str, timeout_s: float) -> dict[str, Any]:
     """Run one benchmark in a child process; a failure becomes a record with an `error` field."""
-    cmd = [sys.executable, "-m", "scenarios.bench", "--one", name]
+    cmd = [sys.executable, "-m", "scenarios.benchmarks", "--one", name]
     env = dict(os.environ, MPLBACKEND="Agg")
     try:
         out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, env=env)
