@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from scenarios.run_outputs import RunDir, StageTimer, peak_rss_mb, print_summary_table
+from gprsar.stage_timing import peak_rss_mb
+from scenarios.run_outputs import RunDir, StageTimer, print_summary_table
 sys.path.insert(0, str(Path(__file__).parent))
 from test_report_schema import example_report  # noqa: E402
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 import tracemalloc
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -39,14 +38,15 @@ from gprsar.chain.early_preprocessing import band_limit, mseq_impulse_response, 
 from gprsar.chain.height_correction import (compare_heights, corrected_heights, estimate_height,
                                             smoothed_correction)
 from gprsar.chain.height_shift import shift_to_height
-from gprsar.image import Image3D
 from gprsar.chain.interpolation import delaunay_weights
 from gprsar.chain.masked_sar import masked_sar_image
 from gprsar.chain.phase_shift_migration import bistatic_to_monostatic, psm_image
 from gprsar.chain.subsampling import select_scans, track_keys
 from gprsar.chain.svd_filter import svd_filter
+from gprsar.image import Image3D
 from gprsar.io.records import ScanRecords
 from gprsar.radar.sampling_criterion import sampling_interval
+from gprsar.stage_timing import StageTiming
 
 Method = Literal["psm", "masked-sar", "both"]
 
@@ -137,26 +137,22 @@ class PreparedScans:
 
 
 class _Stages:
-    """Times each stage and records its traced peak memory."""
+    """The chain's stage timer: adds each stage's seconds and traced peak memory to the ChainResult."""
 
     def __init__(self, result: ChainResult, progress: Callable[[str, float], None] | None) -> None:
         self.result = result
         self.progress = progress
-        self.tracing = tracemalloc.is_tracing()
+        self.timing = StageTiming(trace_memory=tracemalloc.is_tracing())  # traced only inside run_chain's trace
 
     @contextmanager
     def __call__(self, name: str):
-        if self.tracing:
-            tracemalloc.reset_peak()
-        t = time.perf_counter()
-        yield
-        dt = time.perf_counter() - t
-        self.result.timings[name] = self.result.timings.get(name, 0.0) + dt
-        if self.tracing:
-            mb = tracemalloc.get_traced_memory()[1] / 2**20
-            self.result.peak_mb[name] = max(self.result.peak_mb.get(name, 0.0), mb)
+        with self.timing.stage(name) as s:
+            yield
+        self.result.timings[name] = self.result.timings.get(name, 0.0) + s.seconds
+        if s.traced_peak_mb is not None:
+            self.result.peak_mb[name] = max(self.result.peak_mb.get(name, 0.0), s.traced_peak_mb)
         if self.progress is not None:
-            self.progress(name, dt)
+            self.progress(name, s.seconds)
 
 
 def channel_half_offsets(records: ScanRecords) -> np.ndarray:

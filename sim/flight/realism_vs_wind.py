@@ -15,9 +15,10 @@ from typing import Any
 
 from gprsar.radar.array_presets import array_preset
 from gprsar.scene import Terrain
-from sim.flight.bench_flight import landmines_u20_plan
 from sim.flight.realism import flight_realism
 from sim.flight.simulate import fly_survey
+from sim.plan.heading import DEFAULT_HEADING, HEADINGS, Heading
+from sim.plan.reference_missions import landmines_u20_plan
 from sim.plan.survey_plan import SurveyPlan
 from sim.sense.imu import ImuConfig
 from sim.sense.rangefinder import RangefinderConfig
@@ -35,7 +36,8 @@ KEYS = ("height_agl_std", "cross_track_rms", "cross_track_max", "tracking_rms", 
         "tilt_along_forward_deg", "tilt_along_backward_deg", "pitch_forward_deg", "pitch_backward_deg")
 
 
-def realism_vs_wind(sweeps: int | None = None, seed: int = 0, heading: str = "fixed") -> dict[str, dict[str, Any]]:
+def realism_vs_wind(sweeps: int | None = None, seed: int = 0,
+                    heading: Heading = DEFAULT_HEADING) -> dict[str, dict[str, Any]]:
     """Realism metrics [m, deg] of the U-20 landmines mission (first `sweeps` sweeps) per wind case."""
     plan = landmines_u20_plan()
     if sweeps is not None:
@@ -55,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sweeps", type=int, default=None, help="fly only the first N sweeps (default: all 25)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--heading", choices=("fixed", "nose-forward"), default="fixed",
+    ap.add_argument("--heading", choices=HEADINGS, default=DEFAULT_HEADING,
                     help="yaw on the sweeps (the scenarios' default is fixed)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
