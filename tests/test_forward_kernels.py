@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq, minimize_scalar
 
-import gprsar.forward.synthesize as synth_mod
+import gprsar.forward.synthesis_setup as setup_mod
 from gprsar.forward.antenna import VivaldiPattern
 from gprsar.forward.kernels import build_grid_hash, subsurface_kernel, surface_facets_kernel
 from gprsar.forward.layered_media import fresnel_reflection, fresnel_transmission
@@ -171,9 +171,9 @@ def test_subsurface_footprint_restriction_changes_nothing():
     it = _items()
     tilt = np.arccos(np.clip(rot[:, 2, 2], -1, 1))
     th = PAT.theta_max + tilt.max()
-    r_t = synth_mod.subsurface_radius(synth_mod.footprint_radius(tx[:, 2] + 0.02, tilt, 0.0, PAT.theta_max), 0.32,
+    r_t = setup_mod.subsurface_radius(setup_mod.footprint_radius(tx[:, 2] + 0.02, tilt, 0.0, PAT.theta_max), 0.32,
                                       th, 2.0)
-    r_r = synth_mod.subsurface_radius(synth_mod.footprint_radius(rx[:, 2] + 0.02, tilt, 0.0, PAT.theta_max), 0.32,
+    r_r = setup_mod.subsurface_radius(setup_mod.footprint_radius(rx[:, 2] + 0.02, tilt, 0.0, PAT.theta_max), 0.32,
                                       th, 2.0)
     sp, sd = _run_subsurface(tx, rx, rot, it, r_t, r_r)
     big = np.full(tx.shape[0], 1e3)
@@ -228,8 +228,8 @@ def test_surface_kernel_matches_unrestricted_python_reference():
     gs, gp = fresnel_reflection(1.0, n_soil, c)
     gtab = np.real(0.5 * (gs + gp))
     tilt = np.arccos(np.clip(rot[:, 2, 2], -1, 1))
-    r_t = synth_mod.footprint_radius(tx[:, 2] + 0.05, tilt, 0.0, PAT.theta_max)
-    r_r = synth_mod.footprint_radius(rx[:, 2] + 0.05, tilt, 0.0, PAT.theta_max)
+    r_t = setup_mod.footprint_radius(tx[:, 2] + 0.05, tilt, 0.0, PAT.theta_max)
+    r_r = setup_mod.footprint_radius(rx[:, 2] + 0.05, tilt, 0.0, PAT.theta_max)
     sd = np.zeros((3, NF))
     inv_norm = 1 / np.sqrt(1 + gx**2 + gy**2)
     surface_facets_kernel(tx, rx, rot, r_t, r_r, x0, y0, dx, z, gx, gy, inv_norm, gtab, FE, FH, CMIN, sd, T_START - 4e-9,
@@ -267,7 +267,7 @@ def test_synthesis_footprint_restriction_matches_unrestricted(monkeypatch):
     rx = np.array([[0.0, 0.067, 1.5], [0.3, 0.35, 1.45]])
     area = (-11.0, 11.0, -11.0, 11.0)  # covers the unrestricted 10 m radii, so both runs share one realisation
     a = synthesize(sc, radar, None, tx, rx, seed=2, area=area).samples
-    monkeypatch.setattr(synth_mod, "footprint_radius", lambda h, t, s, th: np.full(np.shape(h), 10.0))
+    monkeypatch.setattr(setup_mod, "footprint_radius", lambda h, t, s, th: np.full(np.shape(h), 10.0))
     b = synthesize(sc, radar, None, tx, rx, seed=2, area=area).samples
     assert np.max(np.abs(a - b)) <= 1e-6 * np.abs(b).max()
 

@@ -35,5 +35,5 @@ def test_coverage_cells_and_chain_spacing_use_it():
     along, across = cell_sizes("criterion", f_max=2.5e9, height=1.2, mask_along=2.0, mask_across=1.0)
     assert along == sampling_interval(f_max=2.5e9, aperture=2.0, height=1.2)
     assert across == sampling_interval(f_max=2.5e9, aperture=1.0, height=1.2)
-    cfg = ChainConfig(band=(1e9, 2.5e9), mask_along=2.0, dxy=1.0)
+    cfg = ChainConfig(band=(1e9, 2.5e9), mask_along=2.0, dxy=1.0, subsample_spacing=None)  # None: the criterion
     assert default_spacing(None, cfg, 1.2) == along
