@@ -31,7 +31,7 @@ from gprsar.io.records import ScanRecords
 from gprsar.metrics.scoring import ScoringConfig, score
 from gprsar.scene import Scene, Target
 
-log = logging.getLogger(__name__)
+logger = logging.getLogger(__name__)
 
 CHAIN_OPTIONS = frozenset(f.name for f in dataclasses.fields(ChainConfig))
 
@@ -127,6 +127,6 @@ def process_dataset(dataset_path: str | Path, out_dir: str | Path, *, chain: Map
     summary["files"].append("summary.json")
     summary = json_safe(summary)
     _write_json(out / "summary.json", summary)
-    log.info("%s: %s image %s, %d detections, %.1f s", path, primary, img.data.shape, len(dets),
+    logger.info("%s: %s image %s, %d detections, %.1f s", path, primary, img.data.shape, len(dets),
              summary["total_s"])
     return summary

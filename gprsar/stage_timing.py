@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-log = logging.getLogger(__name__)
+logger = logging.getLogger(__name__)
 
 
 def peak_rss_mb() -> float:
@@ -99,5 +99,5 @@ class StageTiming:
         self.rss_growth_mb[s.name] = max(self.rss_growth_mb.get(s.name, 0.0), s.rss_growth_mb)
         if s.traced_peak_mb is not None:
             self.traced_peak_mb[s.name] = max(self.traced_peak_mb.get(s.name, 0.0), s.traced_peak_mb)
-        log.debug("stage %s %s: %.3f s, peak RSS +%.1f MiB", s.name, "done" if s.ok else "failed", s.seconds,
+        logger.debug("stage %s %s: %.3f s, peak RSS +%.1f MiB", s.name, "done" if s.ok else "failed", s.seconds,
                   s.rss_growth_mb)

@@ -48,6 +48,8 @@ from gprsar.io.records import ScanRecords
 from gprsar.radar.sampling_criterion import sampling_interval
 from gprsar.stage_timing import StageTiming
 
+logger = logging.getLogger(__name__)
+
 Method = Literal["psm", "masked-sar", "both"]
 
 
@@ -188,9 +190,6 @@ def early_preprocess(records: ScanRecords, config: ChainConfig) -> np.ndarray:
     if config.time_window is not None:
         x = time_window(x, records.t_axis(), *config.time_window)
     return band_limit(x, records.dt, f_min, f_max)
-
-
-logger = logging.getLogger(__name__)
 
 
 def prepare_scans(records: ScanRecords, config: ChainConfig, h_ref: float | None, result: ChainResult,

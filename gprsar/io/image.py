@@ -18,7 +18,7 @@ import numpy as np
 
 from gprsar.image import Image3D
 
-log = logging.getLogger(__name__)
+logger = logging.getLogger(__name__)
 
 IMAGE_FORMAT = "gprsar-image"
 IMAGE_FORMAT_VERSION = 1
@@ -74,7 +74,7 @@ def write_image(path: str | Path, images: Mapping[str, Image3D], primary: str, *
                 f.attrs[f"config.{k}"] = _attr_value(v)
         for k, v in (attrs or {}).items():
             f.attrs[k] = _attr_value(v)
-    log.debug("wrote %s (%s, grid %s)", path, ", ".join(images), ref.data.shape)
+    logger.debug("wrote %s (%s, grid %s)", path, ", ".join(images), ref.data.shape)
     return path
 
 
