@@ -194,3 +194,39 @@ class FakeVehicle:
         u = self._upload
         if u is not None and now - u["t"] > self.request_timeout:
             self._request(u["next"])  # the vehicle re-requests what it still needs
+
+
+def free_udp_port() -> int:
+    """A free UDP port on 127.0.0.1."""
+    import socket
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Bench:
+    """A VehicleLink on udpin:127.0.0.1:<free port> and a FakeVehicle talking to it (context manager)."""
+
+    def __init__(self, link_kw: dict | None = None, vehicle_kw: dict | None = None):
+        from hil.mavlink.link import VehicleLink
+        self.port = free_udp_port()
+        self.link = VehicleLink(f"udpin:127.0.0.1:{self.port}", **({"loss_timeout": 0.5} | (link_kw or {})))
+        self.vehicle = FakeVehicle(self.port, **(vehicle_kw or {}))
+
+    def __enter__(self) -> "Bench":
+        self.link.start()
+        self.vehicle.start()
+        assert self.link.wait_connected(3.0), "no vehicle heartbeat within 3 s"
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.vehicle.stop()
+        self.link.close()
+
+
+def waypoints(n: int, lat0: int = 473977418, lon0: int = 85455939) -> list[dict]:
+    """n NAV_WAYPOINT items (relative alt 10 m) 0.1 m apart going north, as MISSION_ITEM_INT field dicts."""
+    return [dict(seq=i, frame=3, command=16, current=0, autocontinue=1, param1=0.0, param2=0.2, param3=0.0,
+                 param4=float("nan"), x=lat0 + i * 9, y=lon0, z=10.0) for i in range(n)]
