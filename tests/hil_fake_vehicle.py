@@ -129,7 +129,7 @@ class FakeVehicle:
         t = m.get_type()
         if t == "TIMESYNC" and m.tc1 == 0:
             vehicle_ns = int((self.boot_s() + self.clock_offset_s) * 1e9)
-            self.send(MAV.MAVLink_timesync_message(vehicle_ns, m.ts1, m.get_srcSystem(), m.get_srcComponent()))
+            self.send(MAV.MAVLink_timesync_message(vehicle_ns, m.ts1))
             return
         if self.mission_mute or t not in ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_REQUEST_LIST",
                                           "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL",

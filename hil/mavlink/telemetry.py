@@ -108,8 +108,7 @@ class TelemetryCapture:
     # ---- TIMESYNC ----
     def send_timesync(self) -> bool:
         """Send one TIMESYNC request (tc1=0, ts1=bench ns) to the vehicle."""
-        ts, tc = self.link.target_system or 0, self.link.target_component
-        return self.link.send(MAV.MAVLink_timesync_message(0, ClockSync.now_ns(), ts, tc))
+        return self.link.send(MAV.MAVLink_timesync_message(0, ClockSync.now_ns()))
 
     def sync_clock(self, n: int = 10, period: float = 0.05, timeout: float = 1.0) -> int:
         """Do up to n TIMESYNC exchanges `period` s apart (each waiting <= timeout s); returns the replies used."""
