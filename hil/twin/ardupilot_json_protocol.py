@@ -76,7 +76,7 @@ def pack_servo_packet(frame_rate: int, frame_count: int, pwm: Sequence[int], *, 
 
 
 def parse_servo_packet(data: bytes) -> ServoPacket:
-    """Decode one datagram; never raises: invalid packets carry `error` (bad magic, wrong size, frame_rate 0)."""
+    """Decode one datagram; never raises: invalid packets carry `error`, "<category>: <detail>"."""
     if len(data) < _HEADER.size:
         return ServoPacket(0, 0, 0, (), error=f"short packet: {len(data)} bytes, need at least {_HEADER.size}")
     magic, frame_rate, frame_count = _HEADER.unpack_from(data, 0)
@@ -86,12 +86,12 @@ def parse_servo_packet(data: bytes) -> ServoPacket:
         size, body = PACKET_SIZE_32, _PWM_32
     else:
         return ServoPacket(magic, frame_rate, frame_count, (),
-                           error=f"bad magic {magic} (expected {MAGIC_16} or {MAGIC_32})")
+                           error=f"bad magic: {magic} (expected {MAGIC_16} or {MAGIC_32})")
     if len(data) != size:
         return ServoPacket(magic, frame_rate, frame_count, (),
                            error=f"wrong size: {len(data)} bytes for magic {magic}, expected {size}")
     if frame_rate == 0:
-        return ServoPacket(magic, frame_rate, frame_count, (), error="frame_rate 0 Hz: no time step to take")
+        return ServoPacket(magic, frame_rate, frame_count, (), error="frame_rate 0: no time step to take")
     return ServoPacket(magic, frame_rate, frame_count, body.unpack_from(data, _HEADER.size))
 
 

@@ -113,8 +113,8 @@ class ArduPilotJsonServer:
             last_rx = time.monotonic()
             reply = self.handle(data)
             if reply is not None:
+                self.counters.replies += 1  # counted first: the peer may read the counters once it has the reply
                 self.sock.sendto(reply, addr)
-                self.counters.replies += 1
         return self.counters
 
     def stop(self) -> None:
