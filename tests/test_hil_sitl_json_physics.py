@@ -1,6 +1,5 @@
 """The SITL twin vehicle: motor mapping, closed-form physics checks, attitude response to ArduPilot's mixes."""
 
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
