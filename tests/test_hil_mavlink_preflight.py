@@ -2,9 +2,10 @@
 
 import pytest
 
-from hil.mavlink.preflight import Home, Limits, PreflightError, SurveyArea, check_mission, ensure_safe
+from gprsar.geodesy import GeoPoint
+from hil.mavlink.preflight import Limits, PreflightError, SurveyArea, check_mission, ensure_safe
 
-HOME = Home(47.0, 8.0, 400.0)
+HOME = GeoPoint(47.0, 8.0, 400.0)
 AREA = SurveyArea(HOME, 0.0, 20.0, 0.0, 10.0, margin_m=5.0)
 DLAT, DLON = 1 / 111_195.0, 1 / (111_195.0 * 0.6820)  # deg per m north / east near 47 N (approx.)
 

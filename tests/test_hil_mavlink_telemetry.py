@@ -7,7 +7,8 @@ import pytest
 from pymavlink import mavutil
 
 from hil_fake_vehicle import Bench
-from hil.mavlink.geo import Home, item_enu
+from gprsar.geodesy import GeoPoint
+from hil.mavlink.geo import item_enu
 from hil.mavlink.telemetry import TelemetryCapture
 from hil.mavlink.timesync import ClockSync
 
@@ -33,7 +34,7 @@ def test_tlog_round_trip(tmp_path):
 def test_timesync_offset_and_series():
     offset = 1234.5  # vehicle clock ahead of boot time by this much [s]
     with Bench(vehicle_kw={"clock_offset_s": offset}) as b:
-        home = Home(47.3977418, 8.5455939, 500.0)
+        home = GeoPoint(47.3977418, 8.5455939, 500.0)
         tel = TelemetryCapture(b.link, home=home)
         assert tel.sync_clock(n=10, period=0.02) >= 8
         time.sleep(0.2)
@@ -78,6 +79,6 @@ def test_rtk_loss_flagged():
 
 
 def test_item_enu_hand_case():
-    home = Home(47.0, 8.0, 400.0)
+    home = GeoPoint(47.0, 8.0, 400.0)
     e, n, u = item_enu(int(47.0 * 1e7) + 9, int(8.0 * 1e7), 410.0, home)  # 9e-7 deg north ~ 0.1 m
     assert e == pytest.approx(0.0, abs=1e-6) and n == pytest.approx(0.1001, abs=2e-4) and u == pytest.approx(10.0)

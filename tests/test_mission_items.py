@@ -9,7 +9,7 @@ from pymavlink import mavutil
 
 from gprsar.radar.array_presets import array_preset
 from sim.plan.battery import BatterySpec
-from sim.plan.geodesy import GeoPoint, wgs84_to_enu
+from gprsar.geodesy import GeoPoint, wgs84_to_enu
 from sim.plan.mission_items import (messages_from_json, messages_to_json, mission_commands,
                                     mission_item_int_messages, write_mission_items)
 from sim.plan.sweep_patterns import plan_survey

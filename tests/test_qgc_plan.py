@@ -9,7 +9,7 @@ import pytest
 
 from gprsar.radar.array_presets import array_preset
 from sim.plan.battery import BatterySpec
-from sim.plan.geodesy import GeoPoint, enu_to_wgs84, wgs84_to_enu
+from gprsar.geodesy import GeoPoint, enu_to_wgs84, wgs84_to_enu
 from sim.plan.qgc_plan import (QGCPlanError, plan_to_qgc, qgc_to_plan, read_qgc_plan, read_qgc_plans,
                                write_qgc_plan, write_qgc_plans)
 from sim.plan.sweep_patterns import plan_survey

@@ -102,7 +102,7 @@ def test_cli_scenario_user_error_is_exit_2_without_traceback(tmp_path):
 
 def test_a_ground_station_plan_is_flown_in_the_scenario_frame(tmp_path):
     from gprsar.radar.array_presets import array_preset
-    from sim.plan.geodesy import GeoPoint, enu_to_wgs84
+    from gprsar.geodesy import GeoPoint, enu_to_wgs84
     from sim.plan.qgc_plan import write_qgc_plan
     from scenarios.runner import survey_plan
 

@@ -14,8 +14,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from gprsar.geodesy import GeoPoint
 from hil.mavlink.connection import MAV
-from hil.mavlink.geo import Home, item_enu
+from hil.mavlink.geo import item_enu
 from hil.mavlink.mission_upload import item_dict
 
 logger = logging.getLogger(__name__)
@@ -31,7 +32,7 @@ RTK_FIXED = MAV.GPS_FIX_TYPE_RTK_FIXED  # 6
 class SurveyArea:
     """Survey area as local ENU bounds [m] around `home`, with a geofence `margin_m` [m] on each side."""
 
-    home: Home
+    home: GeoPoint
     east_min: float
     east_max: float
     north_min: float

@@ -18,9 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from gprsar.geodesy import GeoPoint
 from hil.frames import ned_to_enu
 from hil.mavlink.connection import MAV
-from hil.mavlink.geo import Home, item_enu
+from hil.mavlink.geo import item_enu
 from hil.mavlink.link import LinkGap, VehicleLink
 from hil.mavlink.timesync import ClockSync
 from hil.mavlink.tlog import TlogWriter
@@ -79,7 +80,7 @@ def vehicle_time(msg: Any) -> float | None:
 class TelemetryCapture:
     """Record everything a VehicleLink receives; optional .tlog and TIMESYNC clock estimation."""
 
-    def __init__(self, link: VehicleLink, *, home: Home | None = None, tlog_path: str | None = None,
+    def __init__(self, link: VehicleLink, *, home: GeoPoint | None = None, tlog_path: str | None = None,
                  keep_records: bool = True, max_records: int = 1_000_000, clock: ClockSync | None = None):
         """Attach to `link` (callbacks registered now)."""
         self.link, self.home = link, home

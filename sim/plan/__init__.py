@@ -5,7 +5,7 @@
 
 from sim.plan.battery import SEED001_LIKE_BATTERY, BatterySpec, momentum_hover_power, split_flights
 from sim.plan.flight_time import FlightTime, FlightTimeModel, mission_time, trapezoid_time
-from sim.plan.geodesy import DEFAULT_HOME, GeoPoint, enu_to_wgs84, wgs84_to_enu
+from gprsar.geodesy import DEFAULT_HOME, GeoPoint, enu_to_wgs84, wgs84_to_enu
 from sim.plan.mission_items import (MissionCommand, messages_from_json, messages_to_json, mission_commands,
                                     mission_item_int_messages, write_mission_items)
 from sim.plan.qgc_plan import QGCPlanError, plan_to_qgc, qgc_to_plan, read_qgc_plan, read_qgc_plans, write_qgc_plan, \

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink import mavutil
 
-from sim.plan.geodesy import GeoPoint, enu_to_wgs84
+from gprsar.geodesy import GeoPoint, enu_to_wgs84
 from sim.plan.heading import DEFAULT_HEADING, Heading, check_heading
 from sim.plan.survey_plan import SurveyPlan
 
