@@ -34,6 +34,9 @@ from gprsar.forward.waveforms import ricker_gprmax
 from gprsar.scene import C0, MU0, SoilLayer, Target
 
 pytestmark = pytest.mark.slow
+# the 2 mm pipe models (pipe3d: four gprMax runs of up to 900 s, two at a time, ~330 s on an idle 2-core machine)
+# outlast the suite's 600 s per-test limit when the machine is shared; setup is inside the marked test's limit
+PIPE3D_TIMEOUT_S = 2400
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "scenarios" / "examples"
 NS = 1e-9
@@ -478,6 +481,7 @@ def test_3d_lying_pipe_te_echo(model3d):
     _assert_target_3d(r)
 
 
+@pytest.mark.timeout(PIPE3D_TIMEOUT_S)
 def test_3d_lying_pipe_echo(pipe3d):
     """The short pipe along the dipole (E along its axis, TM), 2 mm cells: within the tolerance.
 
@@ -511,6 +515,7 @@ def test_bem_sphere_backscatter_matches_mie():
 BEM_FREQS = (1.0e9, 1.5e9, 2.0e9)
 
 
+@pytest.mark.timeout(PIPE3D_TIMEOUT_S)
 def test_bem_pipe_near_field_matches_fdtd(pipe3d):
     """Exact (EFIE) echo of the short pipe in free space, dipole at TX, E at RX, against gprMax per frequency.
 
