@@ -3,8 +3,8 @@
 Control step k is due at wall time t0 + k dt / speedup. The driver sleeps when it is ahead; a step that starts
 more than `late_tolerance` control periods (at least `late_min_s` of wall time) after it was due is counted
 late: lockstep holds while no step is late. `speedup <= 0` free-runs (as fast as the CPU allows). The guidance
-is updated under `lock` (commands from other threads take the same lock), and after each step a `TwinState`
-snapshot of the vehicle is published (also under the lock) for the telemetry side.
+is updated and the core stepped under `lock` (commands from other threads take the same lock), and after each step a
+`TwinState` snapshot of the vehicle is published (also under the lock) for the telemetry side.
 """
 
 from __future__ import annotations
@@ -68,12 +68,12 @@ class RealtimeDriver:
     """Steps `core` on `guidance` at `speedup` x real time in its own thread (start/stop) or inline (run_for)."""
 
     def __init__(self, core: FlightCore, guidance: Guidance, *, speedup: float = 1.0,
-                 late_tolerance: float = 2.0, late_min_s: float = 0.02, lock: threading.Lock | None = None) -> None:
+                 late_tolerance: float = 2.0, late_min_s: float = 0.02, lock: threading.RLock | None = None) -> None:
         """speedup [-] (<= 0: free run); late_tolerance [control periods]; late_min_s [s wall]."""
         self.core, self.guidance = core, guidance
         self.speedup = float(speedup)
         self.late_tolerance, self.late_min_s = float(late_tolerance), float(late_min_s)
-        self.lock = lock or threading.Lock()
+        self.lock = lock or threading.RLock()
         self.stats = DriverStats()
         self.armed = False
         self.state: TwinState = self._snapshot()
@@ -106,16 +106,14 @@ class RealtimeDriver:
         """One control step: guidance (under the lock) -> core -> snapshot."""
         core = self.core
         with self.lock:
-            ref = self.guidance.update(core.t, core.dt, self._estimate()).copy()
-        core.step(ref)
-        # the sensor records grow without bound in a long session: keep the tail only
-        if len(core.rtk_fixes) > 1000:
-            del core.rtk_fixes[:-10]
-        if len(core.rf_samples) > 1000:
-            del core.rf_samples[:-10]
-        snap = self._snapshot()
-        with self.lock:
-            self.state = snap
+            ref = self.guidance.update(core.t, core.dt, self._estimate())
+            core.step(ref)
+            # the sensor records grow without bound in a long session: keep the tail only
+            if len(core.rtk_fixes) > 1000:
+                del core.rtk_fixes[:-10]
+            if len(core.rf_samples) > 1000:
+                del core.rf_samples[:-10]
+            self.state = self._snapshot()
 
     def run_for(self, sim_seconds: float, stop: threading.Event | None = None) -> DriverStats:
         """Run sim_seconds [s] of simulation paced at speedup x wall time (inline); returns the cumulative stats."""

@@ -1,0 +1,70 @@
+"""`python -m hil.twin [--scenario landmines] [--speedup K] [--seed N]`: the flight twin as a MAVLink 2 vehicle."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from typing import Sequence
+
+from hil.twin.build import build_twin
+from hil.twin.core_factory import TwinSetup
+from sim.plan.geodesy import GeoPoint
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line."""
+    p = argparse.ArgumentParser(prog="python -m hil.twin", description=__doc__)
+    p.add_argument("--scenario", default="landmines", help="library scenario name or .toml path (terrain, wind, "
+                   "sensors, home, seed)")
+    p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second (default 1)")
+    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--api-port", type=int, default=14540, help="API (MAVSDK) port on 127.0.0.1")
+    p.add_argument("--gcs-port", type=int, default=14550, help="GCS port on 127.0.0.1 (0: none)")
+    p.add_argument("--port", type=int, default=0, help="the vehicle's own UDP port (default: any)")
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the twin until SIGINT/SIGTERM."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from scenarios import component_configs as cc
+    from scenarios.overrides import find_scenario
+    from scenarios.schema import load_scenario
+
+    overrides = {"SEED": args.seed} if args.seed is not None else None
+    s = load_scenario(find_scenario(args.scenario), overrides)
+    f = s.flight
+    home = GeoPoint(f.home_lat, f.home_lon, f.home_alt)
+    setup = TwinSetup(terrain=s.scene.terrain, wind=cc.wind_config(s), rtk=cc.rtk_config(s),
+                      rangefinder=cc.rangefinder_config(s), imu=cc.imu_config(s), seed=s.seed)
+    v = build_twin(setup, home, speedup=args.speedup, api_port=args.api_port, gcs_port=args.gcs_port or None,
+                   bind_port=args.port, battery_wh=f.battery_capacity_wh)
+    host, port = v.address
+    print(f"twin vehicle (scenario {s.name}, seed {s.seed}, speedup {args.speedup:g}) listening on "
+          f"udp {host}:{port}; sending to " + ", ".join(f"{h}:{p}" for h, p in v.targets)
+          + f"; home {home.lat_deg:.7f}, {home.lon_deg:.7f}, {home.alt_m:.1f} m", flush=True)
+
+    def _stop(signum, frame):  # noqa: ARG001
+        v.stop()
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    try:
+        v.run()
+    finally:
+        v.sock.close()
+        st = v.driver.stats
+        c = v.counters
+        print(f"twin stopped: {st.sim_s:.1f} s simulated in {st.wall_s:.1f} s wall (real-time factor "
+              f"{st.real_time_factor:.2f}), {st.late_steps} late steps; received {c.messages} messages "
+              f"({c.bad} bad), sent {c.sent}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,23 @@
+"""Assemble a twin vehicle (core + guidance + driver + MAVLink endpoint) from a TwinSetup."""
+
+from __future__ import annotations
+
+from sim.flight.guidance import Guidance, GuidanceConfig
+from sim.plan.geodesy import GeoPoint
+from hil.twin.core_factory import TwinSetup, ground_clearance, make_twin_core
+from hil.twin.realtime_driver import RealtimeDriver
+from hil.twin.vehicle import TwinVehicle
+
+
+def build_twin(setup: TwinSetup, home: GeoPoint, *, speedup: float = 1.0, api_port: int = 14540,
+               gcs_port: int | None = 14550, bind_port: int = 0, guidance: GuidanceConfig | None = None,
+               battery_wh: float = 600.0) -> TwinVehicle:
+    """A TwinVehicle on 127.0.0.1:bind_port sending to 127.0.0.1:api_port (and gcs_port); not yet running."""
+    core = make_twin_core(setup)
+    cfg = guidance or GuidanceConfig()
+    cfg.ground_agl = ground_clearance(core.airframe)
+    g = Guidance(setup.start_xy[0], setup.start_xy[1], setup.yaw, cfg)
+    driver = RealtimeDriver(core, g, speedup=speedup)
+    targets = [("127.0.0.1", int(api_port))] + ([("127.0.0.1", int(gcs_port))] if gcs_port else [])
+    return TwinVehicle(driver, home, targets=tuple(targets), bind=("127.0.0.1", int(bind_port)),
+                       battery_wh=battery_wh)

@@ -1,0 +1,33 @@
+"""Shared set-up of the hil.twin tests: a seeded twin on flat ground sending to chosen loopback ports."""
+
+from __future__ import annotations
+
+import socket
+
+from gprsar.scene import Terrain
+from hil.twin.build import build_twin
+from hil.twin.core_factory import TwinSetup
+from hil.twin.vehicle import TwinVehicle
+from sim.plan.geodesy import DEFAULT_HOME
+from sim.sense.imu import ImuConfig
+from sim.sense.rangefinder import RangefinderConfig
+from sim.sense.rtk import RtkConfig
+from sim.wind.wind_field import WindConfig
+
+HOME = DEFAULT_HOME
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing is bound to right now."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def make_twin(api_port: int, *, speedup: float = 4.0, seed: int = 3, wind_speed: float = 1.0) -> TwinVehicle:
+    """A twin (not started) on flat ground in a light wind, streaming to 127.0.0.1:api_port only."""
+    setup = TwinSetup(Terrain(), WindConfig(mean_speed=wind_speed), RtkConfig(), RangefinderConfig(), ImuConfig(),
+                      seed=seed)
+    return build_twin(setup, HOME, speedup=speedup, api_port=api_port, gcs_port=None)
