@@ -28,7 +28,7 @@ $(FDTD_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet --no-build-isolation -c constraints.txt -e ".[fdtd]"
 	@touch $(FDTD_STAMP)
 
-.PHONY: help venv test test-slow scenario validate process plan coverage realism bench regress paper clean
+.PHONY: help venv test test-slow scenario validate process plan coverage realism bench regress paper twin clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | column -t -s $$'\t'
@@ -73,6 +73,9 @@ regress: $(STAMP) ## reduced scenario vs the committed PSCR/timing baseline [UPD
 
 paper: $(STAMP) ## landmines with four schemes + ied, beside seed 001 Tables III-IV and seed 000 Table 4 / Fig. 18
 	$(PY) -m scenarios.paper
+
+twin: $(STAMP) ## the flight twin as a MAVLink 2 vehicle (PX4-like, to 127.0.0.1:14540/14550): [NAME=landmines] [SPEEDUP=1] [SEED=]
+	$(PY) -m hil.twin --scenario $(SCENARIO_ARG) $(if $(SPEEDUP),--speedup $(SPEEDUP)) $(if $(SEED),--seed $(SEED))
 
 clean: ## remove run outputs and caches (keeps .venv)
 	rm -rf runs .pytest_cache build *.egg-info

@@ -15,7 +15,7 @@ from tests.twin_helpers import HOME, free_udp_port, make_twin
 from sim.plan.geodesy import enu_to_wgs84
 
 M = mavlink2
-pytestmark = pytest.mark.timeout(240) if hasattr(pytest.mark, "timeout") else []
+pytestmark = pytest.mark.timeout(240)
 
 
 class Client:

@@ -145,7 +145,10 @@ class TwinVehicle:
         c = self.counters
         c.datagrams += 1
         try:
-            msgs = self._parser(addr).parse_buffer(data) or []
+            parser = self._parser(addr)
+            msgs = parser.parse_buffer(data) or []
+            if len(parser.buf) > parser.buf_index:  # a datagram holds whole packets: drop a torn tail
+                self.peers.pop(addr, None)
         except Exception:  # noqa: BLE001 - any undecodable datagram is counted and dropped
             c.bad += 1
             self.peers.pop(addr, None)
