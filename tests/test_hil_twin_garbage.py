@@ -45,9 +45,20 @@ def test_garbage_datagrams():
                     b = b[:int(rng.integers(1, len(b)))]
                 data = bytes(b)
             tx.sendto(data, v.address)
-            if k % 200 == 0:
+            if k % 50 == 0:
                 time.sleep(0.01)  # let the vehicle drain its socket buffer
-        time.sleep(1.0)
+        # wait until the vehicle has read everything (its count stops growing), then drop its answers so far
+        t_end, last = time.monotonic() + 30, -1
+        while time.monotonic() < t_end and v.counters.datagrams != last:
+            last = v.counters.datagrams
+            time.sleep(0.5)
+        tx.settimeout(0.0)
+        try:
+            while True:
+                tx.recvfrom(65535)
+        except OSError:
+            pass
+        tx.settimeout(0.05)
         c = v.counters
         assert v._thread.is_alive() and v.driver.error is None
         assert c.handler_errors == 0

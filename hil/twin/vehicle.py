@@ -78,6 +78,7 @@ class TwinVehicle:
         self.lock = driver.lock
         self.targets = [tuple(t) for t in targets]
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)  # bursts (uploads, floods) fit
         self.sock.bind(bind)
         self.sock.setblocking(False)
         self.address = self.sock.getsockname()
