@@ -1,1 +1,1 @@
-"""Digital-twin stand-ins for the hardware-in-the-loop boundary (simulated autopilot links, radar)."""
+"""The twin's stand-ins at the bench boundary: a PX4-like MAVLink 2 vehicle on the flight core, ArduPilot SITL JSON physics."""
