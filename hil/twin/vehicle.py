@@ -31,7 +31,6 @@ from hil.twin.params import ParamTable, default_params
 from hil.twin.realtime_driver import RealtimeDriver
 from hil.twin.telemetry import (DEFAULT_INTERVALS, MAV_LANDED_STATE_IN_AIR, MAV_LANDED_STATE_LANDING,
                                 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_TAKEOFF, Battery, Telemetry)
-from sim.flight.guidance import Guidance
 from gprsar.geodesy import GeoPoint, wgs84_to_enu
 
 logger = logging.getLogger(__name__)
