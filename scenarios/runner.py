@@ -55,8 +55,8 @@ def _versions() -> dict[str, str]:
 
 def survey_plan(s: Scenario, geometry: ArrayGeometry, mass_kg: float) -> SurveyPlan:
     """The plan to fly: `flight.plan_file` (a ground-station .plan, moved into the scenario's ENU) or the scheme."""
-    from sim.plan.flight_time import FlightTimeModel
     from gprsar.geodesy import GeoPoint, wgs84_to_enu
+    from sim.plan.flight_time import FlightTimeModel
     from sim.plan.qgc_plan import read_qgc_plan
     from sim.plan.sweep_patterns import plan_survey
 

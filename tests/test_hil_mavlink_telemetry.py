@@ -4,9 +4,9 @@ import time
 
 import numpy as np
 import pytest
+from hil_fake_vehicle import Bench
 from pymavlink import mavutil
 
-from hil_fake_vehicle import Bench
 from gprsar.geodesy import GeoPoint
 from hil.mavlink.geo import item_enu
 from hil.mavlink.telemetry import TelemetryCapture

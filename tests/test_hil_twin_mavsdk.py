@@ -11,8 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from tests.twin_helpers import HOME, free_udp_port, make_twin
 from gprsar.geodesy import enu_to_wgs84
+from tests.twin_helpers import HOME, free_udp_port, make_twin
 
 mavsdk = pytest.importorskip("mavsdk", reason="mavsdk (MAVSDK 4.x native binding) is not installed")
 try:

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.twin_helpers import HOME, free_udp_port, make_twin
 from gprsar.geodesy import enu_to_wgs84
+from tests.twin_helpers import HOME, free_udp_port, make_twin
 
 M = mavlink2
 pytestmark = pytest.mark.timeout(240)

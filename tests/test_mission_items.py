@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from gprsar.geodesy import GeoPoint, wgs84_to_enu
 from gprsar.radar.array_presets import array_preset
 from sim.plan.battery import BatterySpec
-from gprsar.geodesy import GeoPoint, wgs84_to_enu
-from sim.plan.mission_items import (messages_from_json, messages_to_json, mission_commands,
-                                    mission_item_int_messages, write_mission_items)
+from sim.plan.mission_items import (messages_from_json, messages_to_json, mission_commands, mission_item_int_messages,
+                                    write_mission_items)
 from sim.plan.sweep_patterns import plan_survey
 
 A3X4 = array_preset("array-3x4")

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from gprsar.geodesy import GeoPoint, enu_to_wgs84, wgs84_to_enu
 from gprsar.radar.array_presets import array_preset
 from sim.plan.battery import BatterySpec
-from gprsar.geodesy import GeoPoint, enu_to_wgs84, wgs84_to_enu
-from sim.plan.qgc_plan import (QGCPlanError, plan_to_qgc, qgc_to_plan, read_qgc_plan, read_qgc_plans,
-                               write_qgc_plan, write_qgc_plans)
+from sim.plan.qgc_plan import (QGCPlanError, plan_to_qgc, qgc_to_plan, read_qgc_plan, read_qgc_plans, write_qgc_plan,
+                               write_qgc_plans)
 from sim.plan.sweep_patterns import plan_survey
 
 A3X4 = array_preset("array-3x4")

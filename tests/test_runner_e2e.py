@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from gprsar.io.dataset import read_dataset
-from scenarios.report_schema import validate_report
 from gprsar.io.image import read_image
 from scenarios.process import main as process_main
+from scenarios.report_schema import validate_report
 from scenarios.runner import run_scenario
 from scenarios.schema import load_scenario
 
@@ -101,10 +101,10 @@ def test_cli_scenario_user_error_is_exit_2_without_traceback(tmp_path):
 
 
 def test_a_ground_station_plan_is_flown_in_the_scenario_frame(tmp_path):
-    from gprsar.radar.array_presets import array_preset
     from gprsar.geodesy import GeoPoint, enu_to_wgs84
-    from sim.plan.qgc_plan import write_qgc_plan
+    from gprsar.radar.array_presets import array_preset
     from scenarios.runner import survey_plan
+    from sim.plan.qgc_plan import write_qgc_plan
 
     s = load_scenario(TINY)
     geometry = array_preset(s.radar.array)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import socket
 
+from gprsar.geodesy import DEFAULT_HOME
 from gprsar.scene import Terrain
 from hil.twin.build import build_twin
 from hil.twin.core_factory import TwinSetup
 from hil.twin.vehicle import TwinVehicle
-from gprsar.geodesy import DEFAULT_HOME
 from sim.sense.imu import ImuConfig
 from sim.sense.rangefinder import RangefinderConfig
 from sim.sense.rtk import RtkConfig
@@ -26,8 +26,9 @@ def free_udp_port() -> int:
     return port
 
 
-def make_twin(api_port: int, *, speedup: float = 4.0, seed: int = 3, wind_speed: float = 1.0) -> TwinVehicle:
+def make_twin(api_port: int, *, speedup: float = 4.0, seed: int = 3, wind_speed: float = 1.0,
+              signing_key: bytes | None = None) -> TwinVehicle:
     """A twin (not started) on flat ground in a light wind, streaming to 127.0.0.1:api_port only."""
     setup = TwinSetup(Terrain(), WindConfig(mean_speed=wind_speed), RtkConfig(), RangefinderConfig(), ImuConfig(),
                       seed=seed)
-    return build_twin(setup, HOME, speedup=speedup, api_port=api_port, gcs_port=None)
+    return build_twin(setup, HOME, speedup=speedup, api_port=api_port, gcs_port=None, signing_key=signing_key)

@@ -20,6 +20,7 @@ import logging
 import os
 import secrets
 import stat
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +31,7 @@ from hil.mavlink.connection import MAV
 logger = logging.getLogger(__name__)
 
 KEY_LEN = 32  # bytes, the MAVLink 2 secret key
+SIGNING_EPOCH_UNIX_S = 1420070400.0  # 2015-01-01 00:00 UTC, the origin of signing timestamps [s]
 # the only types ever admitted unsigned: telemetry that commands nothing (see the module docstring)
 VETTED_UNSIGNED = frozenset({"RADIO_STATUS"})
 DEFAULT_UNSIGNED_WHITELIST = frozenset({"RADIO_STATUS"})
@@ -113,13 +115,21 @@ class SigningCounters:
         return self.rejected_unsigned + self.rejected_bad_signature
 
 
-def configure_signing(conn: mavutil.mavfile, key: bytes, *, link_id: int = 0, sign_outgoing: bool = True,
+def signing_timestamp(unix_s: float) -> int:
+    """MAVLink 2 signing timestamp [10 us units since 2015-01-01 00:00 UTC] of a Unix time [s]."""
+    return int(max(unix_s - SIGNING_EPOCH_UNIX_S, 0.0) * 100_000)
+
+
+def configure_signing(conn: mavutil.mavfile | MAV.MAVLink, key: bytes, *, link_id: int = 0,
+                      sign_outgoing: bool = True,
                       unsigned_whitelist: frozenset[str] | set[str] = DEFAULT_UNSIGNED_WHITELIST,
                       initial_timestamp: int | None = None,
                       counters: SigningCounters | None = None) -> SigningCounters:
-    """Sign `conn`'s outgoing messages and reject unsigned/badly signed incoming ones; returns live counters.
+    """Sign the outgoing messages of a connection (or a bare MAVLink parser) and reject unsigned/badly signed
+    incoming ones; returns live counters.
 
-    Pass the `counters` of a previous connection (a re-opened link) to keep counting in them.
+    Pass the `counters` of a previous connection (a re-opened link) to keep counting in them; several parsers
+    of one endpoint (the twin's one per peer) may share counters, whose signature totals then follow the latest.
     """
     if not isinstance(key, (bytes, bytearray)) or len(key) != KEY_LEN:
         raise SigningKeyError(f"a MAVLink 2 signing key is exactly {KEY_LEN} bytes, got "
@@ -132,9 +142,10 @@ def configure_signing(conn: mavutil.mavfile, key: bytes, *, link_id: int = 0, si
         raise ValueError(f"refusing to admit unsigned {sorted(unsafe)}: pymavlink admits forged copies of any "
                          f"whitelisted type; only {sorted(VETTED_UNSIGNED)} (they command nothing) may be listed")
     allowed = _msg_ids(whitelist)
+    mav = conn.mav if isinstance(conn, mavutil.mavfile) else conn
     counters = counters if counters is not None else SigningCounters()
-    counters._rebind(conn.mav)
-    last_badsig = [conn.mav.signing.badsig_count]
+    counters._rebind(mav)
+    last_badsig = [mav.signing.badsig_count]
 
     def allow_unsigned(mav, msg_id: int) -> bool:
         bad_sig = mav.signing.badsig_count != last_badsig[0]  # pymavlink counts a bad signature just before
@@ -150,7 +161,9 @@ def configure_signing(conn: mavutil.mavfile, key: bytes, *, link_id: int = 0, si
         logger.debug("rejected %s message id %d", "badly signed" if bad_sig else "unsigned", msg_id)
         return False
 
-    conn.setup_signing(bytes(key), sign_outgoing=sign_outgoing, allow_unsigned_callback=allow_unsigned,
-                       initial_timestamp=initial_timestamp, link_id=link_id)
+    sig = mav.signing  # what mavutil.mavfile.setup_signing sets, for a connection and a bare parser alike
+    sig.secret_key, sig.sign_outgoing, sig.allow_unsigned_callback = bytes(key), sign_outgoing, allow_unsigned
+    sig.link_id = link_id
+    sig.timestamp = signing_timestamp(time.time()) if initial_timestamp is None else int(initial_timestamp)
     logger.info("MAVLink 2 signing on (link id %d, unsigned admitted: %s)", link_id, sorted(whitelist) or "none")
     return counters

@@ -8,9 +8,9 @@ import signal
 import sys
 from typing import Sequence
 
+from gprsar.geodesy import GeoPoint
 from hil.twin.build import build_twin
 from hil.twin.core_factory import TwinSetup
-from gprsar.geodesy import GeoPoint
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,6 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--api-port", type=int, default=14540, help="API (MAVSDK) port on 127.0.0.1")
     p.add_argument("--gcs-port", type=int, default=14550, help="GCS port on 127.0.0.1 (0: none)")
     p.add_argument("--port", type=int, default=0, help="the vehicle's own UDP port (default: any)")
+    p.add_argument("--signing-key", default=None, help="32-byte MAVLink 2 key file: sign everything, reject "
+                   "unsigned or wrongly signed messages (hil.mavlink.signing.create_key_file makes one)")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -32,10 +34,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    from hil.mavlink.signing import SigningKeyError, load_key_file
     from scenarios import component_configs as cc
     from scenarios.overrides import find_scenario
     from scenarios.schema import load_scenario
 
+    try:
+        key = load_key_file(args.signing_key) if args.signing_key else None
+    except SigningKeyError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     overrides = {"SEED": args.seed} if args.seed is not None else None
     s = load_scenario(find_scenario(args.scenario), overrides)
     f = s.flight
@@ -43,11 +51,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     setup = TwinSetup(terrain=s.scene.terrain, wind=cc.wind_config(s), rtk=cc.rtk_config(s),
                       rangefinder=cc.rangefinder_config(s), imu=cc.imu_config(s), seed=s.seed)
     v = build_twin(setup, home, speedup=args.speedup, api_port=args.api_port, gcs_port=args.gcs_port or None,
-                   bind_port=args.port, battery_wh=f.battery_capacity_wh)
+                   bind_port=args.port, battery_wh=f.battery_capacity_wh, signing_key=key)
     host, port = v.address
     print(f"twin vehicle (scenario {s.name}, seed {s.seed}, speedup {args.speedup:g}) listening on "
           f"udp {host}:{port}; sending to " + ", ".join(f"{h}:{p}" for h, p in v.targets)
-          + f"; home {home.lat_deg:.7f}, {home.lon_deg:.7f}, {home.alt_m:.1f} m", flush=True)
+          + f"; home {home.lat_deg:.7f}, {home.lon_deg:.7f}, {home.alt_m:.1f} m"
+          + ("; MAVLink 2 signing on" if key else ""), flush=True)
 
     def _stop(signum, frame):  # noqa: ARG001
         v.stop()

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from sim.flight.guidance import Guidance, GuidanceConfig
 from gprsar.geodesy import GeoPoint
 from hil.twin.core_factory import TwinSetup, ground_clearance, make_twin_core
 from hil.twin.realtime_driver import RealtimeDriver
 from hil.twin.vehicle import TwinVehicle
+from sim.flight.guidance import Guidance, GuidanceConfig
 
 
 def build_twin(setup: TwinSetup, home: GeoPoint, *, speedup: float = 1.0, api_port: int = 14540,
                gcs_port: int | None = 14550, bind_port: int = 0, guidance: GuidanceConfig | None = None,
-               battery_wh: float = 600.0) -> TwinVehicle:
+               battery_wh: float = 600.0, signing_key: bytes | None = None) -> TwinVehicle:
     """A TwinVehicle on 127.0.0.1:bind_port sending to 127.0.0.1:api_port (and gcs_port); not yet running."""
     core = make_twin_core(setup)
     cfg = guidance or GuidanceConfig()
@@ -20,4 +20,4 @@ def build_twin(setup: TwinSetup, home: GeoPoint, *, speedup: float = 1.0, api_po
     driver = RealtimeDriver(core, g, speedup=speedup)
     targets = [("127.0.0.1", int(api_port))] + ([("127.0.0.1", int(gcs_port))] if gcs_port else [])
     return TwinVehicle(driver, home, targets=tuple(targets), bind=("127.0.0.1", int(bind_port)),
-                       battery_wh=battery_wh)
+                       battery_wh=battery_wh, signing_key=signing_key)

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gprsar.geodesy import GeoPoint, wgs84_to_enu
 from hil.frames import ned_to_enu
 from sim.flight.guidance import Leg
-from gprsar.geodesy import GeoPoint, wgs84_to_enu
 
 logger = logging.getLogger(__name__)
 

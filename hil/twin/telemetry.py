@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
+from gprsar.geodesy import GeoPoint, enu_to_wgs84
 from gprsar.io.flags import POS_RTK_FIXED, POS_RTK_FLOAT
 from hil.frames import enu_to_ned, euler_frd_ned, flu_to_frd, heading_deg, q_flu_enu_to_frd_ned
 from hil.twin.realtime_driver import TwinState
-from gprsar.geodesy import GeoPoint, enu_to_wgs84
 
 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR, MAV_LANDED_STATE_TAKEOFF, MAV_LANDED_STATE_LANDING = 1, 2, 3, 4
 SENSORS = (1 | 2 | 4 | 8 | 32 | 1 << 21 | 1 << 5 | 1 << 15)  # gyro, accel, mag, baro, gps, attitude, AHRS...

@@ -25,13 +25,14 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink2
 
+from gprsar.geodesy import GeoPoint, wgs84_to_enu
+from hil.mavlink.signing import SigningCounters, configure_signing
 from hil.twin.mission_legs import Item, heading_to_yaw, items_to_legs
 from hil.twin.mission_server import MissionServer
 from hil.twin.params import ParamTable, default_params
 from hil.twin.realtime_driver import RealtimeDriver
 from hil.twin.telemetry import (DEFAULT_INTERVALS, MAV_LANDED_STATE_IN_AIR, MAV_LANDED_STATE_LANDING,
                                 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_TAKEOFF, Battery, Telemetry)
-from gprsar.geodesy import GeoPoint, wgs84_to_enu
 
 logger = logging.getLogger(__name__)
 
@@ -71,8 +72,12 @@ class TwinVehicle:
 
     def __init__(self, driver: RealtimeDriver, home: GeoPoint, *, targets: tuple = (("127.0.0.1", 14540),
                  ("127.0.0.1", 14550)), bind: tuple[str, int] = ("127.0.0.1", 0), system_id: int = 1,
-                 battery_wh: float = 600.0, hover_power_w: float = 2500.0) -> None:
-        """driver: the (not yet started) driver; home: the local ENU origin; ports on 127.0.0.1."""
+                 battery_wh: float = 600.0, hover_power_w: float = 2500.0, signing_key: bytes | None = None) -> None:
+        """driver: the (not yet started) driver; home: the local ENU origin; ports on 127.0.0.1.
+
+        signing_key (32 bytes): MAVLink 2 signing on: everything sent is signed, unsigned or wrongly signed
+        messages are rejected (counted in `signing_counters` and as bad datagrams) and never handled.
+        """
         self.driver, self.guidance, self.home = driver, driver.guidance, home
         self.lock = driver.lock
         self.targets = [tuple(t) for t in targets]
@@ -82,6 +87,10 @@ class TwinVehicle:
         self.sock.setblocking(False)
         self.address = self.sock.getsockname()
         self.mav = M.MAVLink(None, srcSystem=system_id, srcComponent=1)
+        self.signing_key = signing_key
+        self.signing_counters: SigningCounters | None = None
+        if signing_key is not None:
+            self.signing_counters = configure_signing(self.mav, signing_key, link_id=0)
         self.sysid = system_id
         self.counters = Counters()
         self.peers: dict[tuple, Any] = {}  # address -> parser
@@ -137,6 +146,8 @@ class TwinVehicle:
                 self.peers.clear()
             p = M.MAVLink(None, srcSystem=self.sysid, srcComponent=1)
             p.robust_parsing = True
+            if self.signing_key is not None:  # each peer's parser checks signatures into the shared counters
+                configure_signing(p, self.signing_key, sign_outgoing=False, counters=self.signing_counters)
             self.peers[addr] = p
         return p
 

@@ -5,20 +5,19 @@
 
 from sim.plan.battery import SEED001_LIKE_BATTERY, BatterySpec, momentum_hover_power, split_flights
 from sim.plan.flight_time import FlightTime, FlightTimeModel, mission_time, trapezoid_time
-from gprsar.geodesy import DEFAULT_HOME, GeoPoint, enu_to_wgs84, wgs84_to_enu
 from sim.plan.mission_items import (MissionCommand, messages_from_json, messages_to_json, mission_commands,
                                     mission_item_int_messages, write_mission_items)
-from sim.plan.qgc_plan import QGCPlanError, plan_to_qgc, qgc_to_plan, read_qgc_plan, read_qgc_plans, write_qgc_plan, \
-    write_qgc_plans
-from sim.plan.survey_plan import Sweep, SurveyPlan
+from sim.plan.qgc_plan import (QGCPlanError, plan_to_qgc, qgc_to_plan, read_qgc_plan, read_qgc_plans, write_qgc_plan,
+                               write_qgc_plans)
+from sim.plan.survey_plan import SurveyPlan, Sweep
 from sim.plan.sweep_patterns import (cmp_offsets_across, lambda_min, parse_area, parse_scheme, plan_survey,
                                      sweep_count_edge_to_edge)
 
 __all__ = [
-    "BatterySpec", "DEFAULT_HOME", "FlightTime", "FlightTimeModel", "GeoPoint", "MissionCommand", "QGCPlanError",
-    "SEED001_LIKE_BATTERY", "Sweep", "SurveyPlan", "cmp_offsets_across", "enu_to_wgs84", "lambda_min",
+    "BatterySpec", "FlightTime", "FlightTimeModel", "MissionCommand", "QGCPlanError",
+    "SEED001_LIKE_BATTERY", "Sweep", "SurveyPlan", "cmp_offsets_across", "lambda_min",
     "messages_from_json", "messages_to_json", "mission_commands", "mission_item_int_messages", "mission_time",
     "momentum_hover_power", "parse_area", "parse_scheme", "plan_survey", "plan_to_qgc", "qgc_to_plan",
     "read_qgc_plan", "read_qgc_plans", "split_flights", "sweep_count_edge_to_edge", "trapezoid_time",
-    "wgs84_to_enu", "write_mission_items", "write_qgc_plan", "write_qgc_plans",
+    "write_mission_items", "write_qgc_plan", "write_qgc_plans",
 ]

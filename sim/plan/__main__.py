@@ -12,12 +12,12 @@ import json
 import sys
 from pathlib import Path
 
+from gprsar.geodesy import DEFAULT_HOME, GeoPoint
 from gprsar.radar.array_presets import array_preset
 from sim.plan.battery import SEED001_LIKE_BATTERY, flight_energy_wh
 from sim.plan.flight_time import FlightTimeModel, mission_time
-from gprsar.geodesy import DEFAULT_HOME, GeoPoint
 from sim.plan.heading import DEFAULT_HEADING, HEADINGS
-from sim.plan.mission_items import flight_indices, mission_commands, mission_item_int_messages, messages_to_json
+from sim.plan.mission_items import flight_indices, messages_to_json, mission_commands, mission_item_int_messages
 from sim.plan.qgc_plan import write_qgc_plans
 from sim.plan.sweep_patterns import parse_area, plan_survey
 

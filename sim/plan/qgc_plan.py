@@ -25,9 +25,9 @@ import numpy as np
 
 from gprsar.geodesy import GeoPoint, wgs84_to_enu
 from sim.plan.mission_items import (CMD_DO_CHANGE_SPEED, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF,
-                                    CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT,
-                                    FRAME_GLOBAL_TERRAIN_ALT, flight_indices, mission_commands)
-from sim.plan.survey_plan import Sweep, SurveyPlan
+                                    CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_TERRAIN_ALT,
+                                    flight_indices, mission_commands)
+from sim.plan.survey_plan import SurveyPlan, Sweep
 
 FIRMWARE_PX4 = 12
 VEHICLE_QUADROTOR = 2
