@@ -40,7 +40,7 @@ def test_safe_mission_passes():
     ({"i3": {"z": 0.5}}, {}, "agl", "0.50 m above home"),
     ({"i3": {"z": 8.0, "frame": 10}}, {}, "agl", "above terrain"),
     ({"i2": {"param2": 9.0}}, {}, "speed", "9.00 m/s"),
-    ({}, {"available_wh": 55.0}, "battery", "only 55.0 Wh"),
+    ({}, {"available_wh": 55.0}, "battery", "only 44.0 Wh usable (55.0 Wh less the 20% reserve)"),
     ({}, {"gps_raw": 5}, "rtk", "GPS_FIX_TYPE_RTK_FLOAT"),
     ({}, {"gps_raw": None}, "rtk", "no GPS_RAW_INT"),
 ])

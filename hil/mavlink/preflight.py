@@ -2,7 +2,7 @@
 
 Checks (all run, every failure reported): geofence (each positional item inside the survey area's local ENU
 bounds widened by a margin), AGL of relative/terrain-frame items within [min, max] m, DO_CHANGE_SPEED speeds
-within [min, max] m/s, battery energy (required x (1 + reserve) <= available, Wh), RTK fixed at the start (latest
+within [min, max] m/s, battery energy (required <= capacity x (1 - reserve), Wh, the survey planner's reserve), RTK fixed at the start (latest
 GPS_RAW_INT fix_type == GPS_FIX_TYPE_RTK_FIXED). Item lat/lon (degE7) become local ENU through
 hil.mavlink.geo.item_enu, the one conversion (pymap3d, WGS84, home as origin).
 """
@@ -47,7 +47,7 @@ class SurveyArea:
 
 @dataclass(frozen=True)
 class Limits:
-    """Flight limits: AGL [m], ground speed [m/s], battery reserve fraction of the required energy."""
+    """Flight limits: AGL [m], ground speed [m/s], battery reserve fraction of the capacity kept unused."""
 
     agl_min_m: float = 1.0
     agl_max_m: float = 30.0
@@ -135,11 +135,11 @@ def check_mission(items: Sequence[Mapping[str, Any] | Any], area: SurveyArea, li
     if required_wh is None or available_wh is None:
         rep.failures.append(CheckFailure("battery", "required and available energy not given"))
     else:
-        need = required_wh * (1.0 + limits.battery_reserve)
-        if need > available_wh:
+        usable = available_wh * (1.0 - limits.battery_reserve)  # the planner's reserve (sim.plan.battery)
+        if required_wh > usable:
             rep.failures.append(CheckFailure(
-                "battery", f"survey needs {required_wh:.1f} Wh + {limits.battery_reserve:.0%} reserve = "
-                f"{need:.1f} Wh, only {available_wh:.1f} Wh available"))
+                "battery", f"survey needs {required_wh:.1f} Wh, only {usable:.1f} Wh usable ({available_wh:.1f} Wh "
+                f"less the {limits.battery_reserve:.0%} reserve)"))
     fix = getattr(gps_raw, "fix_type", gps_raw)
     if fix is None:
         rep.failures.append(CheckFailure("rtk", "no GPS_RAW_INT received: RTK fix unknown"))
