@@ -85,6 +85,13 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _braking_speed(dist: float, a_max: float, dt: float) -> float:
+    """Largest speed for this step from which steps braking at a_max still stop within dist [m]: the discrete
+    profile s^2/(2a) + s dt/2 = dist (the continuous sqrt(2 a dist) lags by a dt and overshoots by ~ s dt/2)."""
+    a_dt = a_max * dt
+    return 0.5 * (math.sqrt(a_dt * a_dt + 8.0 * a_max * dist) - a_dt)
+
+
 @dataclass
 class _Axis:
     """Rate/acceleration-limited chase of a scalar or 2-vector target."""
@@ -99,8 +106,7 @@ class _Axis:
         if dist < 1e-9:
             v_des = np.zeros_like(self.vel)
         else:
-            # braking profile that lands exactly: speed allowed with the distance left after this step
-            s = min(v_max, math.sqrt(2.0 * a_max * dist), dist / dt)
+            s = min(v_max, _braking_speed(dist, a_max, dt), dist / dt)
             v_des = d / dist * s
         dv = v_des - self.vel
         n = float(np.linalg.norm(dv))
@@ -178,7 +184,7 @@ class Guidance:
             return
         self.mode = "HOLD"
         self._target_xy = self._stop_point()
-        self._target_h = float(self._h.pos[0])
+        self._target_h = self._stop_h()
 
     def goto(self, x: float, y: float, h_agl: float | None = None, yaw: float | None = None) -> None:
         """Fly to (x, y) [m ENU] at h_agl [m] (None: keep) and hold there (DO_REPOSITION)."""
@@ -210,7 +216,7 @@ class Guidance:
         self.mode = "RTL"
         self._rtl_phase = "climb"
         self._target_xy = self._stop_point()
-        self._target_h = max(self.config.rtl_agl, float(self._h.pos[0]))
+        self._target_h = max(self.config.rtl_agl, self._stop_h())
 
     def disarmed(self) -> None:
         """Motors off on the ground: back to IDLE at the current reference."""
@@ -246,6 +252,11 @@ class Guidance:
         if s < 1e-6:
             return self._xy.pos.copy()
         return self._xy.pos + v / s * (s * s / (2.0 * self.config.accel_max))
+
+    def _stop_h(self) -> float:
+        """Where the vertical reference stops braking at the vertical acceleration limit [m AGL]."""
+        vz = float(self._h.vel[0])
+        return float(self._h.pos[0]) + vz * abs(vz) / (2.0 * self.config.accel_z)
 
     def _enter_leg(self) -> None:
         """Set the targets of the current mission leg; legs without motion are done at once."""
@@ -344,10 +355,7 @@ class Guidance:
         acc = self._xy.step(self._target_xy, self.speed, c.accel_max, dt)
         # yaw: rate limited toward the target
         e = _wrap(self._target_yaw - self._yaw)
-        if e >= 0:
-            rate = min(c.yaw_rate_max, e / dt, math.sqrt(2.0 * c.yaw_rate_max * e))
-        else:
-            rate = max(-c.yaw_rate_max, e / dt, -math.sqrt(-2.0 * c.yaw_rate_max * e))
+        rate = math.copysign(min(c.yaw_rate_max, abs(e) / dt, _braking_speed(abs(e), c.yaw_rate_max, dt)), e)
         yaw_acc = (rate - self._yaw_rate) / dt
         self._yaw = _wrap(self._yaw + rate * dt)
         self._yaw_rate = rate
