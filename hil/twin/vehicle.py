@@ -27,6 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from gprsar.geodesy import GeoPoint, wgs84_to_enu
 from hil.mavlink.signing import SigningCounters, configure_signing
+from hil.twin.failsafe import DLL_HOLD, DLL_LAND, DLL_RETURN, DataLinkFailsafe
 from hil.twin.mission_legs import Item, heading_to_yaw, items_to_legs
 from hil.twin.mission_server import MissionServer
 from hil.twin.params import ParamTable, default_params
@@ -103,6 +104,7 @@ class TwinVehicle:
                                                 acc_rad=g.config.acceptance_radius,
                                                 land_speed=g.config.descent_speed))
         self.mission = MissionServer(self.mav, self._on_mission)
+        self.failsafe = DataLinkFailsafe(self.params)
         s = driver.state
         # home: the ground under the vehicle at start (relative altitudes are then heights above that ground)
         x0, y0 = float(s.pos_true[0]), float(s.pos_true[1])
@@ -169,6 +171,7 @@ class TwinVehicle:
                 c.bad += 1
                 continue
             c.messages += 1
+            self.failsafe.heard(self.driver.state.t)
             c.by_type[m.get_type()] = c.by_type.get(m.get_type(), 0) + 1
             if addr not in self.heard and len(self.heard) < MAX_PEERS:
                 self.heard.append(addr)
@@ -472,6 +475,7 @@ class TwinVehicle:
                 d.armed = False
                 g.disarmed()
             self._status("Landing detected, disarmed")
+        self._failsafe_tick()
         for msg, peer in self.mission.tick():
             self._send(msg, peer)
         now = time.monotonic()
@@ -480,6 +484,18 @@ class TwinVehicle:
                 due = self._next_due[name]
                 self._next_due[name] = now + iv if due == 0.0 or now - due > iv else due + iv
                 self._send(self._stream_msg(name))
+
+    def _failsafe_tick(self) -> None:
+        """Data-link-loss failsafe (hil.twin.failsafe): switch to the NAV_DLL_ACT mode and announce it."""
+        g = self.guidance
+        with self.lock:
+            flying = self.driver.armed and g.mode != "IDLE" and not g.landed
+            ev = self.failsafe.update(self.driver.state.t, flying, g.mode == "LAND")
+        if ev is None:
+            return
+        if ev.action is not None:
+            self._set_mode(MAIN_AUTO, {DLL_HOLD: SUB_LOITER, DLL_RETURN: SUB_RTL, DLL_LAND: SUB_LAND}[ev.action])
+        self._status(ev.text, M.MAV_SEVERITY_CRITICAL if ev.action is not None else M.MAV_SEVERITY_INFO)
 
     # ----- run
     def run(self, duration: float | None = None) -> None:
