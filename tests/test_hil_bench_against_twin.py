@@ -57,7 +57,7 @@ def test_bench_uploads_arms_and_starts_the_landmines_survey_on_the_twin(landmine
     link = VehicleLink(f"udpin:127.0.0.1:{port}", loss_timeout=2.0)
     try:
         link.start()
-        assert link.wait_connected(10.0), "no heartbeat from the twin"
+        assert link.wait_connected(60.0), "no heartbeat from the twin"  # a cold numba cache compiles first
         tel = TelemetryCapture(link, home=HOME, tlog_path=str(tmp_path / "bench.tlog"))
         gps = link.wait_for("GPS_RAW_INT", lambda m: m.fix_type == 6, timeout=10.0)
         assert gps is not None, "no RTK-fixed GPS_RAW_INT"

@@ -43,7 +43,7 @@ async def _scenario(port: int, v) -> dict:
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as sdk:
         await sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-        system = await sdk.first_autopilot(timeout_s=10.0)
+        system = await sdk.first_autopilot(timeout_s=60.0)  # a cold numba cache compiles the core first
         assert system is not None, "MAVSDK found no autopilot"
         mission, action, tel = MissionRawAsync(system), ActionAsync(system), TelemetryAsync(system)
         items = _items()

@@ -98,7 +98,7 @@ def _upload(c: Client, items) -> int:
 
 def test_heartbeat_streams_params(twin):
     v, c = twin
-    hb = c.recv("HEARTBEAT", 5.0)
+    hb = c.recv("HEARTBEAT", 60.0)  # generous: a cold numba cache compiles the core first
     assert hb is not None and hb.get_srcComponent() == 1 and hb.type == M.MAV_TYPE_QUADROTOR
     assert hb.autopilot == M.MAV_AUTOPILOT_PX4 and hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
@@ -141,7 +141,7 @@ def test_heartbeat_streams_params(twin):
 
 def test_mission_round_trip_and_commands(twin):
     v, c = twin
-    assert c.recv("HEARTBEAT", 5.0) is not None
+    assert c.recv("HEARTBEAT", 60.0) is not None
     items = _mission([(1.0, 0.0), (1.0, 2.0)], 1.5)
     assert _upload(c, items) == M.MAV_MISSION_ACCEPTED
     c.send(c.mav.mission_request_list_encode(1, 1, 0))
@@ -184,7 +184,7 @@ def test_mission_round_trip_and_commands(twin):
 
 def test_mission_flown_waypoints_within_radius(twin):
     v, c = twin
-    assert c.recv("HEARTBEAT", 5.0) is not None
+    assert c.recv("HEARTBEAT", 60.0) is not None
     pts = [(1.5, 0.0), (1.5, 2.0), (0.0, 2.0)]
     items = _mission(pts, 1.5, radius=0.25)
     assert _upload(c, items) == M.MAV_MISSION_ACCEPTED

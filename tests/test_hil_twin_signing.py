@@ -67,7 +67,7 @@ def test_signed_client_is_answered_and_everything_sent_is_signed(signed_twin):
     v, port = signed_twin
     g = Gcs(port, v.address, KEY)
     try:
-        hb = g.recv("HEARTBEAT", 5.0)
+        hb = g.recv("HEARTBEAT", 60.0)  # a cold numba cache compiles the core first
         assert hb is not None and g.unsigned_in == 0 and g.signed_in > 0
         assert g.counters.good_signature > 0 and g.counters.rejected == 0
         g.send(g.mav.param_request_read_encode(1, 1, b"NAV_ACC_RAD", -1))
