@@ -2,9 +2,9 @@
 
 Checks (all run, every failure reported): geofence (each positional item inside the survey area's local ENU
 bounds widened by a margin), AGL of relative/terrain-frame items within [min, max] m, DO_CHANGE_SPEED speeds
-within [min, max] m/s, battery energy (required <= capacity x (1 - reserve), Wh, the survey planner's reserve), RTK fixed at the start (latest
-GPS_RAW_INT fix_type == GPS_FIX_TYPE_RTK_FIXED). Item lat/lon (degE7) become local ENU through
-hil.mavlink.geo.item_enu, the one conversion (pymap3d, WGS84, home as origin).
+within [min, max] m/s, battery energy (required <= capacity x (1 - reserve) [Wh], the survey planner's reserve),
+RTK fixed at the start (latest GPS_RAW_INT fix_type == GPS_FIX_TYPE_RTK_FIXED). Item lat/lon (degE7) become local
+ENU through hil.mavlink.geo.item_enu, on the project's one geodesy (gprsar.geodesy, WGS84, home as origin).
 """
 
 from __future__ import annotations
