@@ -13,6 +13,7 @@ import time
 
 from hil.mavlink.connection import MAV, open_connection
 from hil.mavlink.signing import configure_signing
+from udp_ports import free_udp_port
 
 
 class FakeVehicle:
@@ -194,16 +195,6 @@ class FakeVehicle:
         u = self._upload
         if u is not None and now - u["t"] > self.request_timeout:
             self._request(u["next"])  # the vehicle re-requests what it still needs
-
-
-def free_udp_port() -> int:
-    """A free UDP port on 127.0.0.1."""
-    import socket
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class Bench:

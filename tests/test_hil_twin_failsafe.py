@@ -16,7 +16,8 @@ from hil.twin.failsafe import DataLinkFailsafe
 from hil.twin.params import ParamTable, default_params
 from hil.twin.vehicle import px4_custom_mode
 from tests.test_hil_twin_pymavlink import Client
-from tests.twin_helpers import HOME, free_udp_port, make_twin
+from tests.twin_helpers import HOME, make_twin
+from tests.udp_ports import free_udp_port
 
 M = mavlink2
 pytestmark = pytest.mark.timeout(120)

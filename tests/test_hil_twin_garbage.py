@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from tests.twin_helpers import free_udp_port, make_twin
+from tests.twin_helpers import make_twin
+from tests.udp_ports import free_udp_port
 
 M = mavlink2
 N = 12000

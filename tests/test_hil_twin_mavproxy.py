@@ -14,7 +14,8 @@ from pymavlink import mavutil
 
 from gprsar.geodesy import enu_to_wgs84
 from tests.mavproxy_process import MavproxyProcess
-from tests.twin_helpers import HOME, free_udp_port, make_twin
+from tests.twin_helpers import HOME, make_twin
+from tests.udp_ports import free_udp_port
 
 pytest.importorskip("MAVProxy")
 pytestmark = pytest.mark.timeout(120)

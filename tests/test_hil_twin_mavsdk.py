@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from gprsar.geodesy import enu_to_wgs84
-from tests.twin_helpers import HOME, free_udp_port, make_twin
+from tests.twin_helpers import HOME, make_twin
+from tests.udp_ports import free_udp_port
 
 mavsdk = pytest.importorskip("mavsdk", reason="mavsdk (MAVSDK 4.x native binding) is not installed")
 try:

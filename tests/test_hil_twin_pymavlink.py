@@ -12,7 +12,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from gprsar.geodesy import enu_to_wgs84
-from tests.twin_helpers import HOME, free_udp_port, make_twin
+from tests.twin_helpers import HOME, make_twin
+from tests.udp_ports import free_udp_port
 
 M = mavlink2
 pytestmark = pytest.mark.timeout(240)

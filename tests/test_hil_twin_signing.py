@@ -10,7 +10,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hil.mavlink.signing import configure_signing
-from tests.twin_helpers import free_udp_port, make_twin
+from tests.twin_helpers import make_twin
+from tests.udp_ports import free_udp_port
 
 M = mavlink2
 KEY = bytes(range(32))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import socket
-
 from gprsar.geodesy import DEFAULT_HOME
 from gprsar.scene import Terrain
 from hil.twin.build import build_twin
@@ -15,15 +13,6 @@ from sim.sense.rtk import RtkConfig
 from sim.wind.wind_field import WindConfig
 
 HOME = DEFAULT_HOME
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing is bound to right now."""
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def make_twin(api_port: int, *, speedup: float = 4.0, seed: int = 3, wind_speed: float = 1.0,

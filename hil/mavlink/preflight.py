@@ -21,10 +21,10 @@ from hil.mavlink.mission_upload import item_dict
 
 logger = logging.getLogger(__name__)
 
-GLOBAL_FRAMES = {0, 3, 10, 5, 6, 11}  # GLOBAL, GLOBAL_RELATIVE_ALT, GLOBAL_TERRAIN_ALT and their *_INT forms
+GLOBAL_FRAMES = {MAV.MAV_FRAME_GLOBAL, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                 MAV.MAV_FRAME_GLOBAL_INT, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
 AGL_FRAMES = {3, 6, 10, 11}  # heights above home / terrain
 AGL_COMMANDS = {16, 17, 18, 19, 22, 31, 82}  # WAYPOINT, LOITER_*, TAKEOFF, LOITER_TO_ALT, SPLINE_WAYPOINT
-CMD_DO_CHANGE_SPEED = 178
 RTK_FIXED = MAV.GPS_FIX_TYPE_RTK_FIXED  # 6
 
 
@@ -127,7 +127,7 @@ def check_mission(items: Sequence[Mapping[str, Any] | Any], area: SurveyArea, li
             rep.failures.append(CheckFailure(
                 "agl", f"height {d['z']:.2f} m above {'terrain' if frame in (10, 11) else 'home'} outside "
                 f"[{limits.agl_min_m:g}, {limits.agl_max_m:g}] m", s))
-        if cmd == CMD_DO_CHANGE_SPEED and d["param2"] >= 0 and not (
+        if cmd == MAV.MAV_CMD_DO_CHANGE_SPEED and d["param2"] >= 0 and not (
                 limits.speed_min_ms <= d["param2"] <= limits.speed_max_ms):
             rep.failures.append(CheckFailure(
                 "speed", f"DO_CHANGE_SPEED {d['param2']:.2f} m/s outside [{limits.speed_min_ms:g}, "

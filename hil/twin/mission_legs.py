@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import common as M
 
 from gprsar.geodesy import GeoPoint, wgs84_to_enu
 from hil.frames import ned_to_enu
@@ -22,18 +23,9 @@ from sim.flight.guidance import Leg
 
 logger = logging.getLogger(__name__)
 
-CMD_NAV_WAYPOINT = 16
-CMD_NAV_LOITER_UNLIM = 17
-CMD_NAV_LOITER_TIME = 19
-CMD_NAV_RETURN_TO_LAUNCH = 20
-CMD_NAV_LAND = 21
-CMD_NAV_TAKEOFF = 22
-CMD_DO_CHANGE_SPEED = 178
-FRAME_GLOBAL = 0
-FRAME_MISSION = 2
-FRAME_GLOBAL_RELATIVE_ALT = 3
-FRAME_GLOBAL_TERRAIN_ALT = 10
-GLOBAL_FRAMES = (FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_TERRAIN_ALT, 5, 6, 11)
+# the global frames (and their *_INT forms) whose x, y are lat, lon
+GLOBAL_FRAMES = (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                 M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)
 
 
 @dataclass(frozen=True)
@@ -89,12 +81,12 @@ def _xy(item: Item, home: GeoPoint) -> tuple[float, float]:
 def _h(item: Item, home: GeoPoint) -> float:
     if not math.isfinite(item.z) or item.frame not in GLOBAL_FRAMES:
         return math.nan
-    return item.z - home.alt_m if item.frame in (FRAME_GLOBAL, 5) else item.z
+    return item.z - home.alt_m if item.frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT) else item.z
 
 
 def is_home_item(items: list[Item]) -> bool:
     """True for an ArduPilot-style mission whose item 0 is the home position."""
-    return len(items) > 1 and items[0].command == CMD_NAV_WAYPOINT and items[0].frame == FRAME_GLOBAL
+    return len(items) > 1 and items[0].command == M.MAV_CMD_NAV_WAYPOINT and items[0].frame == M.MAV_FRAME_GLOBAL
 
 
 def items_to_legs(items: list[Item], home: GeoPoint) -> list[Leg]:
@@ -102,22 +94,22 @@ def items_to_legs(items: list[Item], home: GeoPoint) -> list[Leg]:
     legs = []
     for it in items[1:] if is_home_item(items) else items:
         c = it.command
-        if c in (CMD_NAV_WAYPOINT, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_UNLIM):
+        if c in (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_TIME, M.MAV_CMD_NAV_LOITER_UNLIM):
             x, y = _xy(it, home)
-            kind = "waypoint" if c == CMD_NAV_WAYPOINT else "loiter"
-            hold = it.param1 if c != CMD_NAV_LOITER_UNLIM else math.inf
-            radius = it.param2 if c == CMD_NAV_WAYPOINT and it.param2 > 0 else math.nan
-            yaw = heading_to_yaw(it.param4) if c == CMD_NAV_WAYPOINT else math.nan
+            kind = "waypoint" if c == M.MAV_CMD_NAV_WAYPOINT else "loiter"
+            hold = it.param1 if c != M.MAV_CMD_NAV_LOITER_UNLIM else math.inf
+            radius = it.param2 if c == M.MAV_CMD_NAV_WAYPOINT and it.param2 > 0 else math.nan
+            yaw = heading_to_yaw(it.param4) if c == M.MAV_CMD_NAV_WAYPOINT else math.nan
             legs.append(Leg(kind, x, y, _h(it, home), radius, max(hold, 0.0) if math.isfinite(hold) else hold,
                             yaw, seq=it.seq))
-        elif c == CMD_NAV_TAKEOFF:
+        elif c == M.MAV_CMD_NAV_TAKEOFF:
             legs.append(Leg("takeoff", h_agl=_h(it, home), yaw=heading_to_yaw(it.param4), seq=it.seq))
-        elif c == CMD_NAV_LAND:
+        elif c == M.MAV_CMD_NAV_LAND:
             x, y = _xy(it, home)
             legs.append(Leg("land", x, y, seq=it.seq))
-        elif c == CMD_NAV_RETURN_TO_LAUNCH:
+        elif c == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             legs.append(Leg("rtl", seq=it.seq))
-        elif c == CMD_DO_CHANGE_SPEED:
+        elif c == M.MAV_CMD_DO_CHANGE_SPEED:
             legs.append(Leg("speed", speed=it.param2 if it.param2 > 0 else math.nan, seq=it.seq))
         else:
             logger.info("mission item %d: command %d is not flown by the twin (skipped)", it.seq, c)
