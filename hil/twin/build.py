@@ -7,6 +7,7 @@ from hil.twin.core_factory import TwinSetup, ground_clearance, make_twin_core
 from hil.twin.realtime_driver import RealtimeDriver
 from hil.twin.vehicle import TwinVehicle
 from sim.flight.guidance import Guidance, GuidanceConfig
+from sim.plan.battery import BatterySpec
 
 
 def build_twin(setup: TwinSetup, home: GeoPoint, *, speedup: float = 1.0, api_port: int = 14540,
@@ -14,10 +15,12 @@ def build_twin(setup: TwinSetup, home: GeoPoint, *, speedup: float = 1.0, api_po
                battery_wh: float = 600.0, signing_key: bytes | None = None) -> TwinVehicle:
     """A TwinVehicle on 127.0.0.1:bind_port sending to 127.0.0.1:api_port (and gcs_port); not yet running."""
     core = make_twin_core(setup)
+    # the survey planner's battery model (momentum-theory hover power at the airframe's mass, avionics included)
+    battery = BatterySpec(capacity_wh=battery_wh, mass_kg=core.airframe.mass, n_rotors=core.airframe.n_rotors)
     cfg = guidance or GuidanceConfig()
     cfg.ground_agl = ground_clearance(core.airframe)
     g = Guidance(setup.start_xy[0], setup.start_xy[1], setup.yaw, cfg)
     driver = RealtimeDriver(core, g, speedup=speedup)
     targets = [("127.0.0.1", int(api_port))] + ([("127.0.0.1", int(gcs_port))] if gcs_port else [])
     return TwinVehicle(driver, home, targets=tuple(targets), bind=("127.0.0.1", int(bind_port)),
-                       battery_wh=battery_wh, signing_key=signing_key)
+                       battery_wh=battery.capacity_wh, hover_power_w=battery.power_w(), signing_key=signing_key)

@@ -73,7 +73,7 @@ class TwinVehicle:
 
     def __init__(self, driver: RealtimeDriver, home: GeoPoint, *, targets: tuple = (("127.0.0.1", 14540),
                  ("127.0.0.1", 14550)), bind: tuple[str, int] = ("127.0.0.1", 0), system_id: int = 1,
-                 battery_wh: float = 600.0, hover_power_w: float = 2500.0, signing_key: bytes | None = None) -> None:
+                 battery_wh: float, hover_power_w: float, signing_key: bytes | None = None) -> None:
         """driver: the (not yet started) driver; home: the local ENU origin; ports on 127.0.0.1.
 
         signing_key (32 bytes): MAVLink 2 signing on: everything sent is signed, unsigned or wrongly signed
