@@ -77,11 +77,11 @@ def chain_config(records: ScanRecords, options: Mapping[str, Any] | None = None)
     return ChainConfig(**options)
 
 
-def dataset_targets(records: ScanRecords, truth_path: str | Path | None) -> tuple[Target, ...]:
+def dataset_targets(truth: Mapping[str, Any] | None, truth_path: str | Path | None) -> tuple[Target, ...]:
     """The targets to score against: a lane TOML's [[targets]] when given, else the dataset's /truth (maybe none)."""
     if truth_path is not None:
         return tuple(load_targets_file(truth_path))
-    return tuple((records.truth or {}).get("targets") or ())
+    return tuple((truth or {}).get("targets") or ())
 
 
 def _write_json(path: Path, value: Any) -> None:
@@ -99,7 +99,7 @@ def process_dataset(dataset_path: str | Path, out_dir: str | Path, *, chain: Map
     records = read_dataset(path)
     check_records(records)
     cfg = chain_config(records, chain)
-    targets = dataset_targets(records, truth_path)
+    targets = dataset_targets(records.truth, truth_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     res = run_chain(records, cfg)
@@ -126,7 +126,7 @@ def process_dataset(dataset_path: str | Path, out_dir: str | Path, *, chain: Map
     summary["total_s"] = time.perf_counter() - t_start
     summary["files"].append("summary.json")
     summary = json_safe(summary)
-    _write_json(out / "summary.json", summary)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
     logger.info("%s: %s image %s, %d detections, %.1f s", path, primary, img.data.shape, len(dets),
-             summary["total_s"])
+                summary["total_s"])
     return summary

@@ -97,11 +97,11 @@ def chain_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def write_figures(out: Path, summary: dict[str, Any], truth_path: str | None) -> list[str]:
     """figures/horizontal_cuts.png, vertical_cut.png, detections.png of the processed image."""
-    from gprsar.io.dataset import read_dataset
+    from gprsar.io.dataset import read_truth
     from scenarios.figures import plot_image_products
 
     img = read_image(out / "image.h5")
-    targets = dataset_targets(read_dataset(summary["dataset"], with_raw=False), truth_path)
+    targets = dataset_targets(None if truth_path else read_truth(summary["dataset"]), truth_path)
     dets = [SimpleNamespace(**d) for d in json.loads((out / "detections.json").read_text())]
     area = (float(img.x[0]), float(img.x[-1]), float(img.y[0]), float(img.y[-1]))
     matched = None

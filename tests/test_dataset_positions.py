@@ -1,4 +1,4 @@
-"""read_scan_positions: the geometry of a dataset's complete rows without the A-scans, validated like the reader."""
+"""read_scan_positions and read_truth: parts of a dataset without the A-scans, validated like the full reader."""
 
 import h5py
 import numpy as np
@@ -32,3 +32,15 @@ def test_incomplete_rows_left_out_and_bad_files_refused(tmp_path):
     (tmp_path / "x.h5").write_text("no")
     with pytest.raises(DatasetFormatError, match="not an HDF5"):
         read_scan_positions(tmp_path / "x.h5")
+
+
+def test_truth_alone_equals_the_full_readers(tmp_path):
+    from gprsar.io.dataset import read_truth
+
+    p = tmp_path / "d.h5"
+    write_dataset(p, make_records(), chunk_rows=8)
+    full, truth = read_dataset(p).truth, read_truth(p)
+    assert truth["targets"] == full["targets"] and truth["scene"] == full["scene"]
+    assert np.array_equal(truth["tx_pos"], full["tx_pos"])
+    write_dataset(tmp_path / "bare.h5", make_records(truth=False))
+    assert read_truth(tmp_path / "bare.h5") is None

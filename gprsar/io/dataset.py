@@ -755,6 +755,15 @@ def read_dataset(path: str | Path, *, with_truth: bool = True, with_raw: bool = 
         return layout.records(0, n, truth)
 
 
+def read_truth(path: str | Path) -> dict[str, Any] | None:
+    """The dataset's /truth (targets, scene, flight, true positions of the complete rows) without the A-scans."""
+    path = Path(path)
+    with _open_for_read(path) as f:
+        layout = _Layout(path, f, with_raw=False)
+        n = layout.n_complete
+        return _read_truth(path, f, n, n < layout.n_rows or layout.writer_open)
+
+
 @dataclasses.dataclass(frozen=True)
 class ScanPositions:
     """The antenna positions and bookkeeping of a dataset's complete rows, without the A-scans (local ENU, m)."""
