@@ -15,9 +15,14 @@ from sim.wind.wind_field import WindConfig
 HOME = DEFAULT_HOME
 
 
+def twin_setup(*, seed: int = 3, wind_speed: float = 1.0) -> TwinSetup:
+    """Flat ground, a light wind of wind_speed [m/s], default sensors, seeded."""
+    return TwinSetup(Terrain(), WindConfig(mean_speed=wind_speed), RtkConfig(), RangefinderConfig(), ImuConfig(),
+                     seed=seed)
+
+
 def make_twin(api_port: int, *, speedup: float = 4.0, seed: int = 3, wind_speed: float = 1.0,
               signing_key: bytes | None = None) -> TwinVehicle:
     """A twin (not started) on flat ground in a light wind, streaming to 127.0.0.1:api_port only."""
-    setup = TwinSetup(Terrain(), WindConfig(mean_speed=wind_speed), RtkConfig(), RangefinderConfig(), ImuConfig(),
-                      seed=seed)
-    return build_twin(setup, HOME, speedup=speedup, api_port=api_port, gcs_port=None, signing_key=signing_key)
+    return build_twin(twin_setup(seed=seed, wind_speed=wind_speed), HOME, speedup=speedup, api_port=api_port,
+                      gcs_port=None, signing_key=signing_key)

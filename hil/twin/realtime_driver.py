@@ -1,10 +1,11 @@
-"""Drive a FlightCore in lockstep with the wall clock (or `speedup` times faster), following a Guidance.
+"""Drive an Autopilot (FlightCore + Guidance) in lockstep with the wall clock, or `speedup` times faster.
 
 Control step k is due at wall time t0 + k dt / speedup. The driver sleeps when it is ahead; a step that starts
 more than `late_tolerance` control periods (at least `late_min_s` of wall time) after it was due is counted
-late: lockstep holds while no step is late. `speedup <= 0` free-runs (as fast as the CPU allows). The guidance
-is updated and the core stepped under `lock` (commands from other threads take the same lock), and after each step a
-`TwinState` snapshot of the vehicle is published (also under the lock) for the telemetry side.
+late: lockstep holds while no step is late. `speedup <= 0` free-runs (as fast as the CPU allows). The autopilot is
+stepped under `lock` (commands from other threads take the same lock), and between each step's control and
+physics halves a `TwinState` snapshot of the vehicle at t = k dt is published for the telemetry side (the state
+the control step acted on, as the offline recorders log it).
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.flight.autopilot import Autopilot
 from sim.flight.flight_core import FlightCore
-from sim.flight.guidance import Guidance, VehicleEstimate
+from sim.flight.guidance import Guidance
 
 logger = logging.getLogger(__name__)
 
@@ -65,29 +67,37 @@ class DriverStats:
 
 
 class RealtimeDriver:
-    """Steps `core` on `guidance` at `speedup` x real time in its own thread (start/stop) or inline (run_for)."""
+    """Steps `autopilot` at `speedup` x real time in its own thread (start/stop) or inline (run_for)."""
 
-    def __init__(self, core: FlightCore, guidance: Guidance, *, speedup: float = 1.0,
-                 late_tolerance: float = 2.0, late_min_s: float = 0.02, lock: threading.RLock | None = None) -> None:
+    def __init__(self, autopilot: Autopilot, *, speedup: float = 1.0, late_tolerance: float = 2.0,
+                 late_min_s: float = 0.02, lock: threading.RLock | None = None) -> None:
         """speedup [-] (<= 0: free run); late_tolerance [control periods]; late_min_s [s wall]."""
-        self.core, self.guidance = core, guidance
+        self.autopilot = autopilot
         self.speedup = float(speedup)
         self.late_tolerance, self.late_min_s = float(late_tolerance), float(late_min_s)
         self.lock = lock or threading.RLock()
         self.stats = DriverStats()
-        self.armed = False
         self.state: TwinState = self._snapshot()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
 
-    # ----- state
-    def _estimate(self) -> VehicleEstimate:
-        est = self.core.est
-        r = est.rot
-        return VehicleEstimate(float(est.pos[0]), float(est.pos[1]), float(est.height_agl), float(est.vel[2]),
-                               math.atan2(r[1, 0], r[0, 0]))
+    @property
+    def core(self) -> FlightCore:
+        """The autopilot's flight core."""
+        return self.autopilot.core
 
+    @property
+    def guidance(self) -> Guidance:
+        """The autopilot's guidance."""
+        return self.autopilot.guidance
+
+    @property
+    def armed(self) -> bool:
+        """The autopilot's armed state."""
+        return self.autopilot.armed
+
+    # ----- state
     def _snapshot(self) -> TwinState:
         c, est = self.core, self.core.est
         p = np.array(c.pos_ref_enu)
@@ -103,17 +113,18 @@ class RealtimeDriver:
             thrust_frac=float(np.mean(c.thrust) / c.airframe.thrust_max), armed=self.armed)
 
     def step_once(self) -> None:
-        """One control step: guidance (under the lock) -> core -> snapshot."""
-        core = self.core
+        """One control step under the lock: guidance and control, snapshot, physics."""
+        core, ap = self.core, self.autopilot
         with self.lock:
-            ref = self.guidance.update(core.t, core.dt, self._estimate())
-            core.step(ref)
+            ap.control_step()
+            self.state = self._snapshot()
+            ap.physics_step()
             # the sensor records grow without bound in a long session: keep the tail only
             if len(core.rtk_fixes) > 1000:
                 del core.rtk_fixes[:-10]
             if len(core.rf_samples) > 1000:
                 del core.rf_samples[:-10]
-            self.state = self._snapshot()
+            self.state.armed = ap.armed  # the step's auto-disarm shows at once
 
     def run_for(self, sim_seconds: float, stop: threading.Event | None = None) -> DriverStats:
         """Run sim_seconds [s] of simulation paced at speedup x wall time (inline); returns the cumulative stats."""

@@ -7,7 +7,9 @@ telemetry streams of hil.twin.telemetry (SET_MESSAGE_INTERVAL and REQUEST_MESSAG
 PARAM protocol (hil.twin.params), TIMESYNC answers, the mission protocol (hil.twin.mission_server) and
 COMMAND_LONG / COMMAND_INT with COMMAND_ACK: arm/disarm, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH,
 DO_SET_MODE, MISSION_START, DO_REPOSITION, DO_CHANGE_SPEED, DO_SET_MISSION_CURRENT, GET_HOME_POSITION.
-The uploaded mission is flown by sim.flight.guidance through the real-time driver. Undecodable input is counted
+Commands and modes are decoded here (MAVLink / PX4 numbers, NED and geodetic -> ENU) and executed by the
+frame-free sim.flight.autopilot.Autopilot, whose command log replays the flight offline
+(sim.flight.mission_flight); the uploaded mission is flown by sim.flight.guidance through the real-time driver. Undecodable input is counted
 (`counters`) and dropped; no datagram can stop the vehicle.
 """
 
@@ -41,8 +43,10 @@ M = mavlink2
 # PX4 main / sub modes (px4_custom_mode.h)
 MAIN_POSCTL, MAIN_AUTO, MAIN_ALTCTL, MAIN_OFFBOARD = 3, 4, 2, 6
 SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 2, 3, 4, 5, 6
-GUIDANCE_MODE = {"TAKEOFF": (MAIN_AUTO, SUB_TAKEOFF), "MISSION": (MAIN_AUTO, SUB_MISSION),
-                 "HOLD": (MAIN_AUTO, SUB_LOITER), "LAND": (MAIN_AUTO, SUB_LAND), "RTL": (MAIN_AUTO, SUB_RTL)}
+# the autopilot's modes as PX4 (main, sub) modes
+PX4_MODE = {"TAKEOFF": (MAIN_AUTO, SUB_TAKEOFF), "MISSION": (MAIN_AUTO, SUB_MISSION),
+            "HOLD": (MAIN_AUTO, SUB_LOITER), "LAND": (MAIN_AUTO, SUB_LAND), "RTL": (MAIN_AUTO, SUB_RTL),
+            "POSCTL": (MAIN_POSCTL, 0), "ALTCTL": (MAIN_ALTCTL, 0)}
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 FORCE_MAGIC = 21196
 MAX_PEERS = 8
@@ -79,7 +83,7 @@ class TwinVehicle:
         signing_key (32 bytes): MAVLink 2 signing on: everything sent is signed, unsigned or wrongly signed
         messages are rejected (counted in `signing_counters` and as bad datagrams) and never handled.
         """
-        self.driver, self.guidance, self.home = driver, driver.guidance, home
+        self.driver, self.autopilot, self.guidance, self.home = driver, driver.autopilot, driver.guidance, home
         self.lock = driver.lock
         self.targets = [tuple(t) for t in targets]
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -110,11 +114,15 @@ class TwinVehicle:
         x0, y0 = float(s.pos_true[0]), float(s.pos_true[1])
         self.home_enu = np.array([x0, y0, float(driver.core.terrain.height(x0, y0))])
         self.telemetry = Telemetry(self.mav, home, self.home_enu, Battery(battery_wh, hover_power_w))
-        self.mode = (MAIN_AUTO, SUB_LOITER)
-        self._last_guidance_mode = g.mode
+        self._heartbeat_wall = -math.inf  # wall time [s] of the last heartbeat
         self._stop = threading.Event()
         self._last_range = math.nan
         self._last_t = s.t
+
+    @property
+    def mode(self) -> tuple[int, int]:
+        """The PX4 (main, sub) mode of the autopilot."""
+        return PX4_MODE[self.autopilot.mode]
 
     # ----- I/O
     def _send(self, msg: Any, peer: tuple | None = None) -> None:
@@ -228,29 +236,24 @@ class TwinVehicle:
         return self.mav.param_value_encode(p.name.encode(), self.params.wire_value(k), p.type, len(self.params), k)
 
     def _apply_params(self) -> None:
-        c = self.guidance.config
+        p = self.params
         with self.lock:
-            c.takeoff_agl = float(self.params.get("MIS_TAKEOFF_ALT"))
-            c.rtl_agl = float(self.params.get("RTL_RETURN_ALT"))
-            c.acceptance_radius = float(self.params.get("NAV_ACC_RAD"))
-            c.descent_speed = float(self.params.get("MPC_LAND_SPEED"))
+            self.autopilot.configure({"takeoff_agl": p.get("MIS_TAKEOFF_ALT"), "rtl_agl": p.get("RTL_RETURN_ALT"),
+                                      "acceptance_radius": p.get("NAV_ACC_RAD"),
+                                      "descent_speed": p.get("MPC_LAND_SPEED")})
 
     # ----- mission / modes
     def _on_mission(self, items: list[Item]) -> None:
         """A new mission was stored (called under the lock)."""
         legs = items_to_legs(items, self.home)
-        self.guidance.set_mission(legs)
-        self.guidance.current = 0
+        self.autopilot.set_mission(legs)
         logger.info("mission of %d items -> %d legs", len(items), len(legs))
 
     def _set_current(self, seq: int) -> bool:
         with self.lock:
-            g = self.guidance
-            idx = next((k for k, leg in enumerate(g.mission) if leg.seq >= seq), None)
-            if idx is None:
+            if not self.autopilot.set_current(seq):
                 return False
-            g.set_current(idx)
-            self.mission.current_seq = g.current_seq
+            self.mission.current_seq = self.guidance.current_seq
         return True
 
     def _status(self, text: str, severity: int = 6) -> None:
@@ -259,53 +262,22 @@ class TwinVehicle:
 
     def _set_mode(self, main: int, sub: int) -> int:
         """Switch to the PX4 mode (main, sub); the MAV_RESULT."""
-        g, armed = self.guidance, self.driver.armed
+        if main in (MAIN_POSCTL, MAIN_ALTCTL):
+            sub = 0
+        name = next((n for n, ms in PX4_MODE.items() if ms == (main, sub)), None)
+        if name is None:
+            return UNSUPPORTED
         with self.lock:
-            if main == MAIN_AUTO and sub == SUB_MISSION:
-                if not g.mission:
-                    return DENIED
-                if armed:
-                    g.start_mission()
-            elif main == MAIN_AUTO and sub == SUB_LOITER or main in (MAIN_POSCTL, MAIN_ALTCTL):
-                g.hold()
-            elif main == MAIN_AUTO and sub == SUB_RTL:
-                if not armed:
-                    return DENIED
-                g.rtl()
-            elif main == MAIN_AUTO and sub == SUB_LAND:
-                g.land()
-            elif main == MAIN_AUTO and sub == SUB_TAKEOFF:
-                if armed:
-                    g.takeoff(g.config.takeoff_agl)
-            else:
-                return UNSUPPORTED
-            self.mode = (main, sub)
-            self._last_guidance_mode = g.mode
-        return ACCEPTED
+            return int(self.autopilot.set_mode(name))
 
     def _arm(self, arm: bool, force: bool) -> int:
-        g = self.guidance
         with self.lock:
-            if arm:
-                if self.driver.armed:
-                    return ACCEPTED
-                if not g.landed:
-                    return DENIED
-                self.driver.core.controller.reset()
-                self.driver.armed = True
-                if self.mode == (MAIN_AUTO, SUB_MISSION) and g.mission:
-                    g.start_mission()
-                elif self.mode == (MAIN_AUTO, SUB_TAKEOFF):
-                    g.takeoff(g.config.takeoff_agl)
-            else:
-                if not self.driver.armed:
-                    return ACCEPTED
-                if not (g.landed or g.mode == "IDLE") and not force:
-                    return DENIED
-                self.driver.armed = False
-                g.disarmed()
-        self._status("Armed by external command" if arm else "Disarmed by external command")
-        return ACCEPTED
+            was = self.autopilot.armed
+            result = self.autopilot.arm(force) if arm else self.autopilot.disarm(force)
+            changed = self.autopilot.armed != was
+        if changed:
+            self._status("Armed by external command" if arm else "Disarmed by external command")
+        return int(result)
 
     def _rel_alt(self, alt_amsl: float) -> float:
         """Height above home [m] of an AMSL altitude [m]."""
@@ -336,59 +308,35 @@ class TwinVehicle:
     def _run_command(self, cmd: int, p: list[float], lat: float, lon: float, alt: float,
                      addr: tuple) -> int | None:
         """Execute one command; the MAV_RESULT (None: already answered)."""
-        g = self.guidance
         if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
             return self._arm(p[0] > 0.5, int(round(p[1])) == FORCE_MAGIC if math.isfinite(p[1]) else False)
         if cmd == M.MAV_CMD_DO_SET_MODE:
             if not math.isfinite(p[1]):
                 return DENIED
             return self._set_mode(int(p[1]), int(p[2]) if math.isfinite(p[2]) else 0)
+        ap = self.autopilot
         if cmd == M.MAV_CMD_NAV_TAKEOFF:
-            if not self.driver.armed:
-                return DENIED
-            h = self._rel_alt(alt) if math.isfinite(alt) else g.config.takeoff_agl
             with self.lock:
-                g.takeoff(h)
-                self.mode = GUIDANCE_MODE["TAKEOFF"]
-            return ACCEPTED
+                return int(ap.takeoff(self._rel_alt(alt) if math.isfinite(alt) else math.nan))
         if cmd == M.MAV_CMD_NAV_LAND:
-            xy = self._xy_of(lat, lon)
+            x, y = self._xy_of(lat, lon) or (math.nan, math.nan)
             with self.lock:
-                g.land(*(xy or (None, None)))
-                self.mode = GUIDANCE_MODE["LAND"]
-            return ACCEPTED
+                return int(ap.land(x, y))
         if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            if not self.driver.armed:
-                return DENIED
             with self.lock:
-                g.rtl()
-                self.mode = GUIDANCE_MODE["RTL"]
-            return ACCEPTED
+                return int(ap.rtl())
         if cmd == M.MAV_CMD_MISSION_START:
-            if not g.mission or not self.driver.armed:
-                return DENIED
             with self.lock:
-                first = int(p[0]) if math.isfinite(p[0]) and p[0] >= 0 else None
-                idx = next((k for k, leg in enumerate(g.mission) if first is not None and leg.seq >= first), None)
-                g.start_mission(idx)
-                self.mode = GUIDANCE_MODE["MISSION"]
-            return ACCEPTED
+                return int(ap.start_mission(int(p[0]) if math.isfinite(p[0]) and p[0] >= 0 else -1))
         if cmd == M.MAV_CMD_DO_REPOSITION:
-            if not self.driver.armed or g.mode == "IDLE":
-                return DENIED
             xy = self._xy_of(lat, lon)
             with self.lock:
-                x, y = xy if xy else g.target[0:2]
-                if math.isfinite(p[0]) and p[0] > 0:
-                    g.speed = p[0]
-                g.goto(x, y, self._rel_alt(alt) if math.isfinite(alt) else None, heading_to_yaw(p[3]))
-                self.mode = GUIDANCE_MODE["HOLD"]
-            return ACCEPTED
+                x, y = xy if xy else self.guidance.target[0:2]
+                return int(ap.goto(x, y, self._rel_alt(alt) if math.isfinite(alt) else math.nan,
+                                   heading_to_yaw(p[3]), p[0]))
         if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
-            if math.isfinite(p[1]) and p[1] > 0:
-                with self.lock:
-                    g.speed = p[1]
-            return ACCEPTED
+            with self.lock:
+                return int(ap.set_speed(p[1]))
         if cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
             return ACCEPTED if math.isfinite(p[0]) and self._set_current(int(p[0])) else DENIED
         if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
@@ -449,7 +397,7 @@ class TwinVehicle:
         return self.telemetry.build(name, s, **kw)
 
     def _tick(self) -> None:
-        """Vehicle logic between packets: mode follow-up, reached items, auto-disarm, battery, streams."""
+        """Vehicle logic between packets: reached items, the autopilot's events, battery, failsafe, streams."""
         g, d = self.guidance, self.driver
         with self.lock:
             s = d.state
@@ -460,29 +408,33 @@ class TwinVehicle:
                 self.telemetry.battery.drain(max(s.t - self._last_t, 0.0), s.thrust_frac / hover)
             self._last_t = s.t
             reached = g.pop_reached()
-            if g.mode != self._last_guidance_mode:
-                if g.mode in GUIDANCE_MODE:
-                    self.mode = GUIDANCE_MODE[g.mode]
-                self._last_guidance_mode = g.mode
+            events = self.autopilot.pop_events()
             self.mission.current_seq = max(g.current_seq, 0)
-            auto_disarm = d.armed and g.landed and g.mode == "LAND"
         for seq in reached:
             self._send(self.mav.mission_item_reached_encode(seq))
         if reached:
             self._send(self._stream_msg("MISSION_CURRENT"))
-        if auto_disarm:
-            with self.lock:
-                d.armed = False
-                g.disarmed()
-            self._status("Landing detected, disarmed")
+        for text in events:
+            self._status(text)
         self._failsafe_tick()
         for msg, peer in self.mission.tick():
             self._send(msg, peer)
-        now = time.monotonic()
+        self._streams(s.t)
+
+    def _streams(self, t_sim: float) -> None:
+        """Send the streams that are due on the simulation clock t_sim [s] (rates scale with SPEEDUP, as PX4
+        SITL's in lockstep); the heartbeat also goes out at least once a wall second so that a peer's link
+        timeout never fires while the simulation runs slower than real time or stalls."""
+        now_wall = time.monotonic()
         for name, iv in self.intervals.items():
-            if iv > 0 and now >= self._next_due[name]:
-                due = self._next_due[name]
-                self._next_due[name] = now + iv if due == 0.0 or now - due > iv else due + iv
+            if iv <= 0:
+                continue
+            due = self._next_due[name]
+            wall_due = name == "HEARTBEAT" and now_wall - self._heartbeat_wall >= 1.0
+            if t_sim >= due or wall_due:
+                self._next_due[name] = t_sim + iv if due == 0.0 or t_sim - due > iv else due + iv
+                if name == "HEARTBEAT":
+                    self._heartbeat_wall = now_wall
                 self._send(self._stream_msg(name))
 
     def _failsafe_tick(self) -> None:
@@ -494,7 +446,8 @@ class TwinVehicle:
         if ev is None:
             return
         if ev.action is not None:
-            self._set_mode(MAIN_AUTO, {DLL_HOLD: SUB_LOITER, DLL_RETURN: SUB_RTL, DLL_LAND: SUB_LAND}[ev.action])
+            with self.lock:
+                self.autopilot.set_mode({DLL_HOLD: "HOLD", DLL_RETURN: "RTL", DLL_LAND: "LAND"}[ev.action])
         self._status(ev.text, M.MAV_SEVERITY_CRITICAL if ev.action is not None else M.MAV_SEVERITY_INFO)
 
     # ----- run
