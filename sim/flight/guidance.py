@@ -3,13 +3,18 @@
 Shared by the real-time twin (hil.twin) and, later, the offline runner. Everything is local ENU, SI units;
 heights are above the ground (the core's vertical loop follows h_agl from its rangefinder estimate, so a
 commanded height is flown as terrain following). The reference is a point mass chasing the active target with
-its speed and acceleration limited (horizontal and vertical separately) and a braking profile
-v <= sqrt(2 a d), so it stops on the target without overshoot; yaw is rate limited the same way. A leg is done
-when the *vehicle* (its estimate) is within the leg's acceptance radius horizontally and within
-`alt_tolerance` of its height, and the leg's hold time has passed.
+its speed and acceleration limited (horizontal and vertical separately) and a braking profile (the exact
+discrete one, about v <= sqrt(2 a d)), so it stops on the target without overshoot; yaw is rate and
+acceleration limited the same way (shortest way round from where it can stop, wrapped to [-pi, pi)), with the
+yaw rate and acceleration it used as feed-forward. A leg is done when the *vehicle* (its estimate) is within
+the leg's acceptance radius horizontally and within `alt_tolerance` of its height, and the leg's hold time has
+passed.
 
 Modes: IDLE (on the ground), TAKEOFF, MISSION, HOLD (loiter at the current target), LAND, RTL (climb to the
-return height, fly home, land). A LAND (or RTL) ends in `landed` once the vehicle has stopped on the ground.
+return height, fly home, land). A LAND at a point (NAV_LAND with a position, a mission's land leg, RTL's last
+phase) first flies there at the height it has (PX4: until within the acceptance radius), then descends
+vertically; a LAND without a position descends at once where the vehicle stops. A LAND (or RTL) ends in
+`landed` once the vehicle has stopped on the ground.
 """
 
 from __future__ import annotations
@@ -67,6 +72,12 @@ class GuidanceConfig:
     land_overshoot: float = 0.15  # the land reference goes this far below ground contact [m]
     landed_speed: float = 0.08  # vertical speed below which a touched-down vehicle is landed [m/s]
     landed_time: float = 1.0  # ... for this long [s]
+    yaw_acc_max: float = 1.0  # yaw acceleration [rad/s^2] (57 deg/s^2; PX4's MPC_YAWRAUTO_ACC is of this order)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.yaw_acc_max) and self.yaw_acc_max > 0):
+            raise ValueError(f"GuidanceConfig.yaw_acc_max must be finite and > 0 [rad/s^2], "
+                             f"got {self.yaw_acc_max}")
 
 
 @dataclass
@@ -82,14 +93,26 @@ class VehicleEstimate:
 
 
 def _wrap(a: float) -> float:
+    """Angle a [rad] wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _braking_speed(dist: float, a_max: float, dt: float) -> float:
-    """Largest speed for this step from which steps braking at a_max still stop within dist [m]: the discrete
-    profile s^2/(2a) + s dt/2 = dist (the continuous sqrt(2 a dist) lags by a dt and overshoots by ~ s dt/2)."""
-    a_dt = a_max * dt
-    return 0.5 * (math.sqrt(a_dt * a_dt + 8.0 * a_max * dist) - a_dt)
+    """Largest speed [units/s] for this step from which steps braking by a_max dt each still stop within dist
+    [units] (semi-implicit Euler: the step moves s dt). The shortest stop from s = m h + r (h = a_max dt,
+    0 <= r < h) covers D(s) = dt ((m + 1) r + h m (m + 1) / 2); this inverts that exactly (the continuous
+    sqrt(2 a dist) lags by a dt and overshoots by ~ s dt/2; s^2/(2a) + s dt/2 is exact only at s = m h)."""
+    h = a_max * dt
+    if dist <= 0.0:
+        return 0.0
+    q = dist / (dt * h)  # stopping distance of s = m h is dt h m (m + 1) / 2
+    m = max(int((math.sqrt(1.0 + 8.0 * q) - 1.0) * 0.5), 0)
+    if m * (m + 1) > 2.0 * q:  # rounding of the square root
+        m -= 1
+    elif (m + 1) * (m + 2) <= 2.0 * q:
+        m += 1
+    r = (dist / dt - h * m * (m + 1) * 0.5) / (m + 1)
+    return m * h + min(max(r, 0.0), h)
 
 
 @dataclass
@@ -118,6 +141,18 @@ class _Axis:
         return acc
 
 
+def _chase(pos: float, vel: float, target: float, v_max: float, a_max: float,
+           dt: float) -> tuple[float, float, float]:
+    """One dt [s] step of a scalar (e.g. unwrapped yaw [rad]) toward target, |vel| <= v_max, |acc| <= a_max,
+    braking so it stops on target; returns (pos, vel, acc used) in units, units/s, units/s^2 (as _Axis.step)."""
+    d = target - pos
+    dist = abs(d)
+    v_des = 0.0 if dist < 1e-12 else math.copysign(min(v_max, _braking_speed(dist, a_max, dt), dist / dt), d)
+    dv = min(max(v_des - vel, -a_max * dt), a_max * dt)
+    vel += dv
+    return pos + vel * dt, vel, dv / dt
+
+
 class Guidance:
     """Mission and command guidance producing the core's reference rows; not thread safe (lock outside)."""
 
@@ -141,6 +176,8 @@ class Guidance:
         self._target_yaw = float(yaw0)
         self._hold_until: float | None = None
         self._rtl_phase = ""
+        self._land_phase = ""  # LAND: "approach" (fly to the land point at height) or "descend"
+        self._land_radius = c.acceptance_radius  # [m] horizontal acceptance of the land point
         self._landed_for = 0.0
         self._t = 0.0
         self._row = np.zeros(len(REF_COLUMNS))
@@ -198,15 +235,24 @@ class Guidance:
             self._target_yaw = float(yaw)
 
     def land(self, x: float | None = None, y: float | None = None) -> None:
-        """Descend to the ground at (x, y) [m ENU] (None: where the vehicle is) and stop there."""
+        """Land at (x, y) [m ENU]: fly there at the present height, then descend vertically (None or nan: descend
+        at once where the vehicle stops)."""
+        self._land(x, y, self.config.acceptance_radius)
+
+    def _land(self, x: float | None, y: float | None, radius: float) -> None:
+        """land() with the horizontal acceptance radius [m] of the land point."""
         if self.mode == "IDLE":
             return
         self.mode = "LAND"
         self._rtl_phase = ""
         if x is not None and y is not None and math.isfinite(x) and math.isfinite(y):
             self._target_xy = np.array([x, y], dtype=float)
+            self._target_h = self._approach_h()
+            self._land_phase = "approach"
+            self._land_radius = radius
         else:
             self._target_xy = self._stop_point()
+            self._land_phase = "descend"
         self._landed_for = 0.0
 
     def rtl(self) -> None:
@@ -226,6 +272,8 @@ class Guidance:
         self._h.vel[:] = 0.0
         self._xy.vel[:] = 0.0
         self._target_h = self.config.ground_agl
+        self._yaw_rate = 0.0
+        self._target_yaw = self._yaw  # no stale heading command on the next take-off
 
     def pop_reached(self) -> list[int]:
         """Sequence numbers of the legs reached since the last call."""
@@ -258,6 +306,15 @@ class Guidance:
         vz = float(self._h.vel[0])
         return float(self._h.pos[0]) + vz * abs(vz) / (2.0 * self.config.accel_z)
 
+    def _approach_h(self) -> float:
+        """Height [m AGL] of a land approach: the present target if the vertical reference is already braking
+        onto it, else where it stops braking now (PX4 approaches the land point at the height it has)."""
+        h, vz, t = float(self._h.pos[0]), float(self._h.vel[0]), self._target_h
+        stop = self._stop_h()
+        if (t - h) * vz >= 0.0 and abs(stop - h) >= abs(t - h):
+            return t
+        return stop
+
     def _enter_leg(self) -> None:
         """Set the targets of the current mission leg; legs without motion are done at once."""
         while self.current < len(self.mission):
@@ -269,7 +326,7 @@ class Guidance:
                 self._leg_done(leg)
                 continue
             if leg.kind == "land":
-                self.land(leg.x, leg.y)
+                self._land(leg.x, leg.y, self._leg_radius(leg))
                 return
             if leg.kind == "rtl":
                 self.rtl()
@@ -294,12 +351,20 @@ class Guidance:
         self.current += 1
         logger.debug("mission leg %d (%s) reached", leg.seq, leg.kind)
 
-    def _arrived(self, est: VehicleEstimate, radius: float) -> bool:
+    def _leg_radius(self, leg: Leg) -> float:
+        """The leg's acceptance radius, or the default [m]."""
+        r = leg.acceptance_radius
+        return r if math.isfinite(r) and r > 0 else self.config.acceptance_radius
+
+    def _arrived_xy(self, est: VehicleEstimate, radius: float) -> bool:
+        """Horizontal reference on the target and the vehicle within radius [m] of it."""
         dx = est.x - self._target_xy[0]
         dy = est.y - self._target_xy[1]
-        ref_there = (float(np.linalg.norm(self._xy.pos - self._target_xy)) < 1e-3
-                     and abs(float(self._h.pos[0]) - self._target_h) < 1e-3)
-        return (ref_there and math.hypot(dx, dy) <= radius
+        return float(np.linalg.norm(self._xy.pos - self._target_xy)) < 1e-3 and math.hypot(dx, dy) <= radius
+
+    def _arrived(self, est: VehicleEstimate, radius: float) -> bool:
+        """_arrived_xy and, vertically, the reference on the target height and the vehicle within alt_tolerance."""
+        return (self._arrived_xy(est, radius) and abs(float(self._h.pos[0]) - self._target_h) < 1e-3
                 and abs(est.h_agl - self._target_h) <= max(self.config.alt_tolerance, 0.0))
 
     def _advance(self, est: VehicleEstimate) -> None:
@@ -309,9 +374,7 @@ class Guidance:
             self.mode = "HOLD"
         elif self.mode == "MISSION" and self.current < len(self.mission):
             leg = self.mission[self.current]
-            r = leg.acceptance_radius if math.isfinite(leg.acceptance_radius) and leg.acceptance_radius > 0 \
-                else c.acceptance_radius
-            if self._arrived(est, r):
+            if self._arrived(est, self._leg_radius(leg)):
                 if self._hold_until is None:
                     self._hold_until = self._t + (leg.hold_s if leg.kind != "loiter" or leg.hold_s > 0
                                                   else math.inf)
@@ -326,7 +389,11 @@ class Guidance:
             elif self._rtl_phase == "return" and self._arrived(est, c.acceptance_radius):
                 self.land(*self.home_xy)
         if self.mode == "LAND":
-            self._target_h = c.ground_agl - c.land_overshoot
+            if self._land_phase == "approach" and self._arrived_xy(est, self._land_radius):
+                self._land_phase = "descend"
+                logger.debug("over the land point (%.2f, %.2f): descending", *self._target_xy)
+            if self._land_phase != "approach":
+                self._target_h = c.ground_agl - c.land_overshoot
             touching = est.h_agl <= c.ground_agl + 0.05 and abs(est.vz) <= c.landed_speed
             self._landed_for = self._landed_for + self._dt if touching else 0.0
             if self._landed_for >= c.landed_time and not self.landed:
@@ -349,15 +416,16 @@ class Guidance:
             row[7] = self._yaw
             return row
         vz_max = c.climb_speed if self._target_h > self._h.pos[0] else c.descent_speed
-        if self.mode == "LAND":
+        if self.mode == "LAND" and self._land_phase != "approach":
             vz_max = c.descent_speed
         self._h.step(np.array([self._target_h]), vz_max, c.accel_z, dt)
         acc = self._xy.step(self._target_xy, self.speed, c.accel_max, dt)
-        # yaw: rate limited toward the target
-        e = _wrap(self._target_yaw - self._yaw)
-        rate = math.copysign(min(c.yaw_rate_max, abs(e) / dt, _braking_speed(abs(e), c.yaw_rate_max, dt)), e)
-        yaw_acc = (rate - self._yaw_rate) / dt
-        self._yaw = _wrap(self._yaw + rate * dt)
+        # yaw: rate and acceleration limited, the shortest way round from where the yaw would stop braking now
+        a_yaw = c.yaw_acc_max
+        yaw_stop = self._yaw + self._yaw_rate * abs(self._yaw_rate) / (2.0 * a_yaw)
+        target = yaw_stop + _wrap(self._target_yaw - yaw_stop)  # unwrapped, within pi of the stop
+        yaw, rate, yaw_acc = _chase(self._yaw, self._yaw_rate, target, c.yaw_rate_max, a_yaw, dt)
+        self._yaw = _wrap(yaw)
         self._yaw_rate = rate
         row[0:2] = self._xy.pos
         row[2:4] = self._xy.vel
@@ -365,5 +433,5 @@ class Guidance:
         row[6] = float(self._h.pos[0])
         row[7] = self._yaw
         row[8] = rate
-        row[9] = max(-2.0, min(2.0, yaw_acc))
+        row[9] = yaw_acc
         return row
