@@ -485,9 +485,11 @@ def test_land_point_needs_the_acceptance_radius():
         lp.offset[:] = (0.0, 0.4)
         n0 = len(lp.rows)
         lp.g.land(3.0, 0.0)
+        assert lp.g.land_phase == "approach"
         lp.run(30.0)
         r = lp.array()[n0:]
         assert bool(np.min(r[:, 6]) < 1.0) is descends, radius
+        assert lp.g.land_phase == ("descend" if descends else "approach")
         assert np.allclose(r[-1, 0:2], [3.0, 0.0], atol=1e-6)
 
 
@@ -497,6 +499,7 @@ def test_land_without_position_descends_at_once():
         lp = _flying(2.0, c)
         n0 = len(lp.rows)
         lp.g.land(*xy)
+        assert lp.g.land_phase == "descend"
         lp.run(1.0)
         r = lp.array()[n0:]
         assert r[0, 6] < 2.0 and r[-1, 6] < 2.0 - 0.2  # descending from the first step

@@ -377,7 +377,9 @@ class TwinVehicle:
         if not self.driver.armed or g.mode == "IDLE":
             return MAV_LANDED_STATE_ON_GROUND
         if g.mode == "LAND":
-            return MAV_LANDED_STATE_ON_GROUND if g.landed else MAV_LANDED_STATE_LANDING
+            if g.landed:
+                return MAV_LANDED_STATE_ON_GROUND
+            return MAV_LANDED_STATE_IN_AIR if g.land_phase == "approach" else MAV_LANDED_STATE_LANDING
         if g.mode == "TAKEOFF" or (g.mode == "MISSION" and g.mission and g.current < len(g.mission)
                                    and g.mission[g.current].kind == "takeoff"):
             return MAV_LANDED_STATE_TAKEOFF

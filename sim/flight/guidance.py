@@ -286,6 +286,11 @@ class Guidance:
         return float(self._target_xy[0]), float(self._target_xy[1]), float(self._target_h)
 
     @property
+    def land_phase(self) -> str:
+        """In LAND: "approach" (flying to the land point at height) or "descend"; "" in other modes."""
+        return self._land_phase if self.mode == "LAND" else ""
+
+    @property
     def current_seq(self) -> int:
         """Mission item number of the current leg (-1 without a mission)."""
         if not self.mission:
