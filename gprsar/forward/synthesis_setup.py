@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.fft
@@ -292,6 +292,7 @@ class SynthesisSetup:
     coupling: Coupling
     noise_rms: float  # white noise rms [1/m] (0 = none)
     mseq: MseqTables | None
+    noise_stream: int = 0  # noise seed stream: calls with other streams draw independent noise (0: the default)
 
     @property
     def n_scans(self) -> int:
@@ -307,7 +308,8 @@ class SynthesisSetup:
 def setup_synthesis(scene: Scene, radar: RadarConfig, geometry: ArrayGeometry | None, tx_pos_enu: np.ndarray,
                     rx_pos_enu: np.ndarray, channel: np.ndarray | None = None,
                     q_body_to_enu: np.ndarray | None = None, seed: int = 0, area: tuple | None = None,
-                    pattern: VivaldiPattern | None = None) -> SynthesisSetup:
+                    pattern: VivaldiPattern | None = None, surface_ref: float | None = None,
+                    noise_stream: int = 0) -> SynthesisSetup:
     """Check the inputs and compute everything chunk-independent (arguments as `synthesize`; m, s, Hz)."""
     tx, rx = _check_antennas(tx_pos_enu, rx_pos_enu, channel, geometry)
     _check_radar(radar)
@@ -322,11 +324,16 @@ def setup_synthesis(scene: Scene, radar: RadarConfig, geometry: ArrayGeometry | 
     sub = _subsurface(scene, ant, soil, grid, pat, area, seed, f_hi)
     loss = _loss_bins(radar, soil, grid, sub)
     surface = _surface_model(scene, ant, soil, pat, area, seed, f_hi)
+    if surface_ref is not None:
+        if not (math.isfinite(surface_ref) and surface_ref > 0):
+            raise ValueError(f"surface_ref must be a finite amplitude > 0 [1/m], got {surface_ref}")
+        surface = replace(surface, a_ref=float(surface_ref))
     setup = SynthesisSetup(radar=radar, seed=seed, area=area, ant=ant, grid=grid, soil=soil,
                            pattern_tables=pattern_tables, sub=sub, loss=loss, surface=surface,
                            interfaces=_interface_echoes(ant, soil, grid, surface, pat),
                            coupling=_coupling(radar, ant, soil, grid, surface.a_ref),
-                           noise_rms=_noise_rms(radar, surface.a_ref), mseq=_mseq_tables(radar, grid))
+                           noise_rms=_noise_rms(radar, surface.a_ref), mseq=_mseq_tables(radar, grid),
+                           noise_stream=int(noise_stream))
     logger.info("synthesis set-up: %d scans, %d scatterers (%d points, %d cylinders), %d surface cells, "
                 "%d loss bins, noise rms %.3g 1/m", setup.n_scans, sub.n_items, sub.n_points, len(sub.cylinders),
                 0 if surface.grid is None else int(surface.grid.z.size), loss.n_bins, setup.noise_rms)

@@ -119,17 +119,22 @@ class SynthesisChunk:
 def synthesize(scene: Scene, radar: RadarConfig, geometry: ArrayGeometry | None, tx_pos_enu: np.ndarray,
                rx_pos_enu: np.ndarray, channel: np.ndarray | None = None, q_body_to_enu: np.ndarray | None = None,
                seed: int = 0, area: tuple | None = None, progress: Callable[[int, int], None] | None = None,
-               pattern: VivaldiPattern | None = None) -> SynthesisResult:
+               pattern: VivaldiPattern | None = None, surface_ref: float | None = None,
+               noise_stream: int = 0) -> SynthesisResult:
     """Synthesise A-scans [N, Ns] (impulse responses, 1/m units of the transmitted pulse) at the given antennas.
 
     tx_pos_enu, rx_pos_enu: true phase centres [N, 3] (local ENU, m); channel [N] (checked against geometry);
     q_body_to_enu [N, 4] (w, x, y, z) orients the beams (None = level, body axes = ENU axes); area
     (x_min, x_max, y_min, y_max) [m] where clutter and the rough surface are realised (extended to cover every
     footprint; None = the footprints); progress(done, total) is called after each chunk of scans.
+    A radar synthesised piece by piece (hil.twin's virtual radar: one switching cycle per call) passes the same
+    seed and area every time (one realisation of the rough surface and clutter), the flight's surface_ref
+    [1/m] (the nadir surface echo the noise and coupling levels are relative to; None = the median of these
+    scans) and a new noise_stream per call (independent noise; 0 = the default stream).
     """
     t_begin = time.perf_counter()
     setup = setup_synthesis(scene, radar, geometry, tx_pos_enu, rx_pos_enu, channel, q_body_to_enu, seed, area,
-                            pattern)
+                            pattern, surface_ref, noise_stream)
     N, Ns = setup.n_scans, setup.grid.n_samples
     out = np.empty((N, Ns), np.float32)
     raw = np.empty((N, setup.mseq.code.size), np.float32) if setup.mseq is not None else None
@@ -245,9 +250,15 @@ def _impulse_responses(setup: SynthesisSetup, Yb: np.ndarray, c: int) -> np.ndar
     Y[:, g.band_bins] = Yb
     y = scipy.fft.irfft(Y, n=g.n_coarse, axis=1, workers=-1)[:, g.pad:g.pad + g.n_samples] / g.dt
     if setup.noise_rms > 0:
-        rng = np.random.default_rng(np.random.SeedSequence([int(setup.seed), 31, c]))
+        rng = np.random.default_rng(np.random.SeedSequence(_noise_key(setup, 31, c)))
         y += _noise(rng, n, g.n_samples, g.dt, setup.radar, setup.noise_rms)
     return y
+
+
+def _noise_key(setup: SynthesisSetup, kind: int, c: int) -> list[int]:
+    """Entropy of chunk c's noise of one kind (31 traces, 37 raw samples) in the setup's noise stream."""
+    key = [int(setup.seed), kind, c]
+    return key + [int(setup.noise_stream)] if setup.noise_stream else key
 
 
 def _mseq_raw(setup: SynthesisSetup, Yb: np.ndarray, c: int) -> np.ndarray:
@@ -258,7 +269,7 @@ def _mseq_raw(setup: SynthesisSetup, Yb: np.ndarray, c: int) -> np.ndarray:
     hr[:, ms.in_window] = 2.0 * np.real(Yb @ ms.dft) / (g.n_coarse * g.dt) / g.dt
     rr = mseq_modulate(hr, ms.code)
     if setup.noise_rms > 0:
-        rng = np.random.default_rng(np.random.SeedSequence([int(setup.seed), 37, c]))
+        rng = np.random.default_rng(np.random.SeedSequence(_noise_key(setup, 37, c)))
         rr += rng.standard_normal(rr.shape) * setup.noise_rms * (L + 1) / math.sqrt(L)
     return rr
 
