@@ -138,6 +138,9 @@ def test_heartbeat_streams_params(twin):
     c.send(c.mav.timesync_encode(0, 12345))
     ts = c.recv("TIMESYNC", 3.0, lambda m: m.ts1 == 12345)
     assert ts is not None and ts.tc1 > 0
+    # on the vehicle clock that time_boot_ms counts (simulated time), as PX4 answers with its boot time
+    pos = c.recv("GLOBAL_POSITION_INT", 3.0)
+    assert pos is not None and abs(pos.time_boot_ms * 1e-3 - ts.tc1 * 1e-9) < 2.0
 
 
 def test_mission_round_trip_and_commands(twin):

@@ -226,8 +226,8 @@ class TwinVehicle:
                 self._apply_params()
                 self._send(self._param_value(k), addr)
         elif t == "TIMESYNC":
-            if m.tc1 == 0:
-                self._send(self.mav.timesync_encode(time.monotonic_ns(), m.ts1), addr)
+            if m.tc1 == 0:  # answered on the vehicle clock, the one time_boot_ms counts (PX4: boot time)
+                self._send(self.mav.timesync_encode(int(round(self.driver.state.t * 1e9)), m.ts1), addr)
         elif t == "SET_MODE":
             self._set_mode(int(m.custom_mode >> 16) & 0xFF, int(m.custom_mode >> 24) & 0xFF)
 
