@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 import scipy.fft
@@ -438,8 +439,7 @@ def _subsurface(scene: Scene, ant: Antennas, soil: SoilStack, grid: TimeGrid, pa
                 seed: int, f_hi: float) -> Subsurface:
     """Targets and clutter realised over `area`, split into hashed items and lying-cylinder groups."""
     facet_t = C0 / f_hi / 4.0  # delay steps between facets scale with sin(theta_air), as in air
-    items = ScattererSet.concat([scene_target_scatterers(scene, facet_t, soil.f_centre),
-                                 clutter_scatterers(scene, area, seed)])
+    items = _realised_scatterers(scene, area, seed, facet_t, float(soil.f_centre))
     d_max = float(np.max(items.z_if - items.z)) if items.size else 0.0
     n_all_items = items.size
     cyl = items.pec_cyl_radius > 0
@@ -483,7 +483,7 @@ def _surface_model(scene: Scene, ant: Antennas, soil: SoilStack, pat: VivaldiPat
     grid, inv_norm = None, None
     if scene.surface.rms_height > 0 or scene.terrain.kind in ("bumps", "ruts"):
         dxs = min(C0 / f_hi / SURFACE_FACETS_PER_LAMBDA, 0.5 * scene.surface.correlation_length)
-        grid = surface_grid(scene, area, dxs, seed)
+        grid = _realised_surface(scene, area, float(dxs), seed)
         inv_norm = 1.0 / np.sqrt(1.0 + grid.gx**2 + grid.gy**2)
     nrm = np.column_stack([-gspec[:, 0], -gspec[:, 1], np.ones(tx.shape[0])])
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
@@ -499,6 +499,22 @@ def _surface_model(scene: Scene, ant: Antennas, soil: SoilStack, pat: VivaldiPat
     gam0 = (1 - n0) / (1 + n0)
     a_ref = float(np.median(np.abs(gam0) / (tx[:, 2] + rx[:, 2] - 2 * ant.ground_mid)))
     return SurfaceModel(grid, inv_norm, _gamma_table(n0), amp_surf, R_img / C0, a_ref, Pspec)
+
+
+# The scene's realisation over an area (its scatterers, its rough surface) depends only on the scene, the area
+# and the seed: a radar synthesised piece by piece (hil.twin's virtual radar, one step per call) realises it
+# once. The cached objects are read-only to every caller.
+@lru_cache(maxsize=2)
+def _realised_scatterers(scene: Scene, area: tuple, seed: int, facet_t: float, f_centre: float) -> ScattererSet:
+    """Targets and clutter of `scene` realised over area [m] with `seed` (cached)."""
+    return ScattererSet.concat([scene_target_scatterers(scene, facet_t, f_centre),
+                                clutter_scatterers(scene, area, seed)])
+
+
+@lru_cache(maxsize=2)
+def _realised_surface(scene: Scene, area: tuple, dxs: float, seed: int) -> SurfaceGrid:
+    """The rough surface of `scene` over area [m] on facets of dxs [m] with `seed` (cached)."""
+    return surface_grid(scene, area, dxs, seed)
 
 
 def _interface_echoes(ant: Antennas, soil: SoilStack, grid: TimeGrid, surface: SurfaceModel,
