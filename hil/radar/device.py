@@ -74,7 +74,10 @@ class RadarDevice:
     def __init__(self, link: SerialLink, source: FrameSource = ramp_source,
                  settings: RadarSettings | None = None, *, speedup: float = 1.0, max_lag_cycles: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, check_baud: bool = True,
-                 accept: Callable[[RadarSettings], Reason] | None = None) -> None:
+                 accept: Callable[[RadarSettings], Reason] | None = None, epoch: float | None = None) -> None:
+        """clock [s]: the time base the radar clock runs on (speedup x faster); epoch [s]: the clock reading at
+        which the radar clock reads 0 (None: when the device is created; 0 makes radar time = clock x speedup,
+        how the twin's virtual radar ties it to the simulation clock)."""
         if not speedup > 0:
             raise ValueError(f"speedup {speedup} must be > 0")
         self.link = link
@@ -87,7 +90,7 @@ class RadarDevice:
         self.accept = accept  # what this radar can do: Reason.OK, or why not (BAD_PARAMETER, UNSUPPORTED_FORMAT)
         self.state = DeviceState.IDLE
         self.counters = DeviceCounters()
-        self._wall0 = clock()
+        self._wall0 = clock() if epoch is None else float(epoch)
         self._free_us = 0  # radar clock of a free-running (infinite speedup) device [us]
         self._next_step_us = 0.0  # radar time of the next trigger [us]
         self._step = 0

@@ -1,4 +1,5 @@
-"""`python -m hil.twin [--scenario landmines] [--speedup K] [--seed N]`: the flight twin as a MAVLink 2 vehicle."""
+"""`python -m hil.twin [--scenario landmines] [--speedup K] [--seed N] [--radar]`: the flight twin as a MAVLink 2
+vehicle, and with --radar its virtual radar on a pseudo-terminal."""
 
 from __future__ import annotations
 
@@ -25,6 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=0, help="the vehicle's own UDP port (default: any)")
     p.add_argument("--signing-key", default=None, help="32-byte MAVLink 2 key file: sign everything, reject "
                    "unsigned or wrongly signed messages (hil.mavlink.signing.create_key_file makes one)")
+    p.add_argument("--radar", action="store_true", help="also serve the virtual radar (forward model along the true "
+                   "antenna positions) on a pseudo-terminal, whose path is printed (hil/PROTOCOL.md)")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -52,11 +55,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                       rangefinder=cc.rangefinder_config(s), imu=cc.imu_config(s), seed=s.seed)
     v = build_twin(setup, home, speedup=args.speedup, api_port=args.api_port, gcs_port=args.gcs_port or None,
                    bind_port=args.port, battery_wh=f.battery_capacity_wh, signing_key=key)
+    radar = None
+    if args.radar:
+        from hil.radar.settings import settings_for_preset
+        from hil.twin.build import build_radar
+        from hil.twin.virtual_radar import SynthesisSpec, nominal_surface_ref, realisation_area
+
+        spec = SynthesisSpec(s.scene, s.radar, s.radar.array, s.seed, realisation_area(s.area.bounds),
+                             nominal_surface_ref(s.radar, s.scene, f.height_agl))
+        radar = build_radar(v, spec, settings_for_preset(s.radar.array, s.radar), speedup=args.speedup)
     host, port = v.address
     print(f"twin vehicle (scenario {s.name}, seed {s.seed}, speedup {args.speedup:g}) listening on "
           f"udp {host}:{port}; sending to " + ", ".join(f"{h}:{p}" for h, p in v.targets)
           + f"; home {home.lat_deg:.7f}, {home.lon_deg:.7f}, {home.alt_m:.1f} m"
           + ("; MAVLink 2 signing on" if key else ""), flush=True)
+    if radar is not None:
+        print(f"virtual radar ({s.radar.array}) on {radar.path}; amplitude scale {radar.radar.amplitude_scale:.6g} "
+              "1/m per count", flush=True)
+        radar.start()
 
     def _stop(signum, frame):  # noqa: ARG001
         v.stop()
@@ -66,6 +82,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         v.run()
     finally:
+        if radar is not None:
+            radar.close()
         v.sock.close()
         st = v.driver.stats
         c = v.counters

@@ -1,11 +1,20 @@
-"""Assemble a twin vehicle (core + guidance + autopilot + driver + MAVLink endpoint) from a TwinSetup."""
+"""Assemble a twin vehicle (core + guidance + autopilot + driver + MAVLink endpoint) from a TwinSetup, and its
+virtual radar (forward model + radar device on a pseudo-terminal)."""
 
 from __future__ import annotations
 
+import os
+import tty
+from dataclasses import dataclass
+
 from gprsar.geodesy import GeoPoint
+from hil.radar.device import RadarDevice
+from hil.radar.serial_link import SerialLink
+from hil.radar.settings import RadarSettings
 from hil.twin.core_factory import TwinSetup, ground_clearance, make_twin_core
 from hil.twin.realtime_driver import RealtimeDriver
 from hil.twin.vehicle import TwinVehicle
+from hil.twin.virtual_radar import RadarClock, SynthesisSpec, VirtualRadar
 from sim.flight.autopilot import Autopilot
 from sim.flight.guidance import Guidance, GuidanceConfig
 from sim.plan.battery import BatterySpec
@@ -32,3 +41,41 @@ def build_twin(setup: TwinSetup, home: GeoPoint, *, speedup: float = 1.0, api_po
     targets = [("127.0.0.1", int(api_port))] + ([("127.0.0.1", int(gcs_port))] if gcs_port else [])
     return TwinVehicle(driver, home, targets=tuple(targets), bind=("127.0.0.1", int(bind_port)),
                        battery_wh=battery.capacity_wh, hover_power_w=battery.power_w(), signing_key=signing_key)
+
+
+@dataclass
+class TwinRadar:
+    """The twin's virtual radar behind a pseudo-terminal: its device, its frame source and the pty's path."""
+
+    device: RadarDevice
+    radar: VirtualRadar
+    path: str  # the slave side, opened by the bench as it would open /dev/ttyUSB0
+    _fds: tuple[int, int]
+
+    def start(self) -> None:
+        """Serve the radar in its thread."""
+        self.device.start()
+
+    def close(self) -> None:
+        """Stop the device and the synthesis worker, close the pty."""
+        self.device.close()
+        self.radar.close()
+        for fd in self._fds:
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+def build_radar(vehicle: TwinVehicle, spec: SynthesisSpec, settings: RadarSettings, *, speedup: float,
+                clock: RadarClock | None = None, workers: int = 1) -> TwinRadar:
+    """The virtual radar of `vehicle` on a new pty: synthesis along its true poses, triggers as CAMERA_TRIGGER."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    driver = vehicle.driver
+    vr = VirtualRadar(spec, driver.history, clock=clock, on_trigger=vehicle.camera_trigger, workers=workers)
+    sp = speedup if speedup > 0 else 50.0  # a free-running twin: pace the radar as if 50x
+    # never drop steps to catch up: every frame carries its own trigger time, late is only latency
+    device = RadarDevice(SerialLink(master), vr.source, settings, speedup=sp,
+                         clock=vr.device_clock(sp, lambda: driver.state.t), epoch=0.0, max_lag_cycles=1e9)
+    return TwinRadar(device, vr, os.ttyname(slave), (slave,))

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.twin.truth_history import TruthHistory
 from sim.flight.autopilot import Autopilot
 from sim.flight.flight_core import FlightCore
 from sim.flight.guidance import Guidance
@@ -32,6 +33,7 @@ class TwinState:
     t: float
     pos_true: np.ndarray  # reference point [m ENU]
     vel_true: np.ndarray  # [m/s ENU]
+    q_true: np.ndarray  # body FLU -> ENU (w, x, y, z)
     h_agl_true: float  # [m]
     pos_est: np.ndarray  # [m ENU]
     vel_est: np.ndarray  # [m/s ENU]
@@ -77,6 +79,7 @@ class RealtimeDriver:
         self.late_tolerance, self.late_min_s = float(late_tolerance), float(late_min_s)
         self.lock = lock or threading.RLock()
         self.stats = DriverStats()
+        self.history = TruthHistory()  # the true pose of the last steps (the virtual radar's antenna positions)
         self.state: TwinState = self._snapshot()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -104,7 +107,7 @@ class RealtimeDriver:
         fix = c.rtk_fixes[-1] if c.rtk_fixes else None
         rf = c.rf_samples[-1] if c.rf_samples else None
         return TwinState(
-            t=c.t, pos_true=p, vel_true=np.array(c.vel_ref_enu),
+            t=c.t, pos_true=p, vel_true=np.array(c.vel_ref_enu), q_true=np.array(c.q_body_to_enu),
             h_agl_true=float(p[2] - c.terrain.height(p[0], p[1])), pos_est=np.array(est.pos),
             vel_est=np.array(est.vel), q_est=np.array(est.q), rate_est=np.array(est.rate),
             h_agl_est=float(est.height_agl), rtk_quality=int(fix[5]) if fix else -1,
@@ -117,7 +120,8 @@ class RealtimeDriver:
         core, ap = self.core, self.autopilot
         with self.lock:
             ap.control_step()
-            self.state = self._snapshot()
+            s = self.state = self._snapshot()
+            self.history.append(s.t, s.pos_true, s.vel_true, s.q_true)
             ap.physics_step()
             # the sensor records grow without bound in a long session: keep the tail only
             if len(core.rtk_fixes) > 1000:

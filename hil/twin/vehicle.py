@@ -21,6 +21,7 @@ import select
 import socket
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -115,6 +116,7 @@ class TwinVehicle:
         self.home_enu = np.array([x0, y0, float(driver.core.terrain.height(x0, y0))])
         self.telemetry = Telemetry(self.mav, home, self.home_enu, Battery(battery_wh, hover_power_w))
         self._heartbeat_wall = -math.inf  # wall time [s] of the last heartbeat
+        self._triggers: deque[tuple[float, int]] = deque(maxlen=1000)  # radar trigger events to announce
         self._stop = threading.Event()
         self._last_range = math.nan
         self._last_t = s.t
@@ -421,7 +423,15 @@ class TwinVehicle:
         self._failsafe_tick()
         for msg, peer in self.mission.tick():
             self._send(msg, peer)
+        while self._triggers:
+            t_trig, seq = self._triggers.popleft()
+            self._send(self.mav.camera_trigger_encode(max(int(round(t_trig * 1e6)), 0), seq & 0xFFFFFFFF))
         self._streams(s.t)
+
+    def camera_trigger(self, t_vehicle: float, seq: int) -> None:
+        """A trigger on the capture input (the radar's trigger line) at vehicle time t_vehicle [s]: sent as
+        CAMERA_TRIGGER (time_usec, seq) from the vehicle loop, as PX4's camera capture reports it (thread safe)."""
+        self._triggers.append((float(t_vehicle), int(seq)))
 
     def _streams(self, t_sim: float) -> None:
         """Send the streams that are due on the simulation clock t_sim [s] (rates scale with SPEEDUP, as PX4

@@ -1,0 +1,190 @@
+"""The twin's virtual radar: A-scans synthesised by the forward model along the twin's TRUE antenna positions,
+at the radar's own cadence, served over a serial port (a pseudo-terminal) with the hil.radar protocol.
+
+Clock. The radar's free-running clock reads radar = offset + (1 + drift) * vehicle time (the vehicle clock is
+the simulation clock, the one time_boot_ms counts), so the bench has a real offset and drift to estimate. The
+RadarDevice schedules step k at its trigger time on that clock (SPEEDUP x faster than the wall clock when the
+simulation runs SPEEDUP x faster).
+
+Trigger output. Like the real system's trigger line into the autopilot's capture input, the first step of
+every switching cycle calls `on_trigger(t_vehicle, cycle)`: the twin vehicle sends it as CAMERA_TRIGGER
+(time_usec on the vehicle clock, seq = cycle), which is how the bench maps radar time to vehicle time.
+
+Samples. For each step the true reference-point pose at the trigger time (hil.twin.truth_history) and the
+array's body offsets give the TX/RX phase centres; `synthesize` is called for the step's channels with one
+realisation of the scene (fixed seed and realisation area) and the flight's nadir surface echo as the noise
+and coupling reference, a new noise stream per step. The impulse responses are sent as int16 counts of
+`amplitude_scale` [1/m per count] (full scale FULL_SCALE_MARGIN x the nominal surface echo; clipped samples are
+counted). The synthesis runs in a worker process (the numba kernels hold the GIL; the flight core keeps its
+own core) or in-process (`workers=0`, for tests).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from gprsar.frames import quat_to_matrix
+from gprsar.radar.array_presets import ArrayGeometry, array_preset
+from gprsar.radar.config import RadarConfig
+from gprsar.scene import Scene
+from hil.radar.device import StepRequest
+from hil.twin.truth_history import TruthHistory
+
+logger = logging.getLogger(__name__)
+
+FULL_SCALE_MARGIN = 8.0  # int16 full scale / the nominal nadir surface echo amplitude [-]
+FOOTPRINT_MARGIN_M = 2.5  # realisation area = the survey area grown by this (covers the footprints at ~2 m AGL)
+
+
+@dataclass(frozen=True)
+class RadarClock:
+    """radar time [s] = offset_s + (1 + drift_ppm 1e-6) * vehicle time [s]."""
+
+    offset_s: float = 1000.0  # the radar has been powered for a while
+    drift_ppm: float = 40.0
+
+    def radar_time(self, t_vehicle: float) -> float:
+        """Radar clock [s] at vehicle time t_vehicle [s]."""
+        return self.offset_s + (1.0 + self.drift_ppm * 1e-6) * t_vehicle
+
+    def vehicle_time(self, t_radar: float) -> float:
+        """Vehicle time [s] at radar clock t_radar [s]."""
+        return (t_radar - self.offset_s) / (1.0 + self.drift_ppm * 1e-6)
+
+
+@dataclass(frozen=True)
+class SynthesisSpec:
+    """What the synthesis needs (picklable, sent once to the worker): scene, radar, array preset, seed, area
+    [m] where the scene is realised, surface_ref [1/m] the flight's nadir surface echo."""
+
+    scene: Scene
+    radar: RadarConfig
+    array: str
+    seed: int
+    area: tuple[float, float, float, float]
+    surface_ref: float
+
+
+_worker_spec: SynthesisSpec | None = None
+
+
+def _init_worker(spec: SynthesisSpec) -> None:
+    global _worker_spec
+    _worker_spec = spec
+
+
+def _synthesize(spec: SynthesisSpec | None, tx: np.ndarray, rx: np.ndarray, channel: np.ndarray,
+                q: np.ndarray, stream: int) -> np.ndarray:
+    """Impulse responses [n, Ns] float32 of one step (in the worker, spec None: the worker's own)."""
+    from gprsar.forward.synthesize import synthesize
+
+    sp = spec or _worker_spec
+    if sp is None:
+        raise RuntimeError("the synthesis worker was not initialised")
+    return synthesize(sp.scene, sp.radar, array_preset(sp.array), tx, rx, channel, q, seed=sp.seed, area=sp.area,
+                      surface_ref=sp.surface_ref, noise_stream=stream).samples
+
+
+def nominal_surface_ref(radar: RadarConfig, scene: Scene, height_agl: float) -> float:
+    """The nadir surface echo amplitude [1/m] at height_agl [m] over the first soil layer: |Gamma_0| / (2 h)."""
+    n0 = math.sqrt(scene.layers[0].eps_r)
+    return abs((1.0 - n0) / (1.0 + n0)) / (2.0 * height_agl)
+
+
+def realisation_area(area: tuple[float, float, float, float], margin_m: float = FOOTPRINT_MARGIN_M) -> tuple:
+    """The survey area (x_min, x_max, y_min, y_max) [m] grown by margin_m [m]."""
+    x0, x1, y0, y1 = area
+    return (x0 - margin_m, x1 + margin_m, y0 - margin_m, y1 + margin_m)
+
+
+@dataclass
+class VirtualRadarCounters:
+    """Steps synthesised, samples clipped at int16 full scale, steps without a pose (zeros sent), triggers."""
+
+    steps: int = 0
+    clipped: int = 0
+    no_pose: int = 0
+    triggers: int = 0
+    synth_s: float = 0.0  # wall time spent synthesising [s]
+
+
+class VirtualRadar:
+    """FrameSource of a RadarDevice: `source(StepRequest)` -> int16 arrays, one per channel of the step."""
+
+    def __init__(self, spec: SynthesisSpec, history: TruthHistory, *, clock: RadarClock | None = None,
+                 on_trigger: Callable[[float, int], None] | None = None, workers: int = 1,
+                 pose_wait_s: float = 2.0) -> None:
+        """workers: 1 = a worker process, 0 = in-process; pose_wait_s [s wall]: longest wait for the truth of a
+        trigger time the simulation has not reached yet."""
+        self.spec, self.history = spec, history
+        self.geometry: ArrayGeometry = array_preset(spec.array)
+        self.clock = clock or RadarClock()
+        self.on_trigger = on_trigger
+        self.pose_wait_s = float(pose_wait_s)
+        self.amplitude_scale = FULL_SCALE_MARGIN * spec.surface_ref / 32767.0  # [1/m per count]
+        self.counters = VirtualRadarCounters()
+        self._row = {(int(t), int(r)): k for k, (t, r) in enumerate(self.geometry.channels)}
+        self._pool: ProcessPoolExecutor | None = None
+        if workers:
+            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_init_worker, initargs=(spec,))
+
+    def device_clock(self, speedup: float, t_vehicle_now: Callable[[], float]) -> Callable[[], float]:
+        """The RadarDevice `clock` (with epoch 0) for a device created with `speedup`: radar time / speedup [s]."""
+        return lambda: self.clock.radar_time(t_vehicle_now()) / speedup
+
+    def _pose(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
+        t_end = time.monotonic() + self.pose_wait_s
+        while True:
+            pose = self.history.at(np.array([t]))
+            if pose is not None or time.monotonic() > t_end:
+                return pose
+            time.sleep(0.001)
+
+    def source(self, req: StepRequest) -> list[np.ndarray]:
+        """The step's int16 A-scans synthesised at the true antenna positions of its trigger time."""
+        t_v = self.clock.vehicle_time(req.timestamp_us * 1e-6)
+        if req.step == 0 and self.on_trigger is not None:
+            self.on_trigger(t_v, req.cycle)
+            self.counters.triggers += 1
+        n_s = req.settings.n_samples
+        pose = self._pose(t_v)
+        if pose is None:  # outside the simulated window: the radar still sends its step, of zeros
+            self.counters.no_pose += 1
+            return [np.zeros(n_s, np.int16) for _ in req.channels]
+        p, q = pose
+        ch = np.array([self._row[c] for c in req.channels], dtype=np.int16)
+        g = self.geometry
+        rot = quat_to_matrix(q)[0]
+        tx = p[0] + g.tx_offset_body[g.channels[ch, 0]] @ rot.T
+        rx = p[0] + g.rx_offset_body[g.channels[ch, 1]] @ rot.T
+        qn = np.repeat(q, ch.size, axis=0)
+        stream = 1 + req.cycle * len(g.steps) + req.step
+        t0 = time.perf_counter()
+        if self._pool is not None:
+            y = self._pool.submit(_synthesize, None, tx, rx, ch, qn, stream).result()
+        else:
+            y = _synthesize(self.spec, tx, rx, ch, qn, stream)
+        self.counters.synth_s += time.perf_counter() - t0
+        self.counters.steps += 1
+        counts = np.rint(np.asarray(y, dtype=np.float64) / self.amplitude_scale)
+        clipped = np.abs(counts) > 32767
+        self.counters.clipped += int(clipped.sum())
+        counts = np.clip(counts, -32767, 32767).astype(np.int16)
+        if counts.shape[1] != n_s:
+            raise ValueError(f"synthesised {counts.shape[1]} samples, the radar is configured for {n_s}")
+        return [counts[k] for k in range(ch.size)]
+
+    def close(self) -> None:
+        """Stop the worker process."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None

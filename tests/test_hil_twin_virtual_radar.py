@@ -1,0 +1,100 @@
+"""The twin's virtual radar: truth history interpolation, and A-scans over a real pty that decode to what the
+forward model gives at the true antenna positions of each trigger time (int16 counts x amplitude scale)."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import tty
+
+import numpy as np
+import pytest
+
+from hil.radar.client import RadarClient
+from hil.radar.device import RadarDevice
+from hil.radar.frame_format import AScanFrame
+from hil.radar.serial_link import SerialLink
+from hil.radar.settings import settings_for_preset
+from hil.twin.truth_history import TruthHistory
+from hil.twin.virtual_radar import (RadarClock, SynthesisSpec, VirtualRadar, _synthesize, nominal_surface_ref,
+                                    realisation_area)
+from scenarios.schema import load_scenario
+
+pytestmark = pytest.mark.timeout(120)
+
+
+def test_truth_history_interpolates_inside_its_window_only():
+    h = TruthHistory(capacity=100)
+    for k in range(150):  # the first 50 fall out of the ring
+        t = 0.01 * k
+        h.append(t, np.array([t, 2 * t, 1.5]), np.array([1.0, 2.0, 0.0]), np.array([1.0, 0, 0, 0]))
+    assert h.latest_t == pytest.approx(1.49)
+    p, q = h.at(np.array([0.505, 1.2345]))
+    assert np.allclose(p, [[0.505, 1.01, 1.5], [1.2345, 2.469, 1.5]], atol=1e-9) and np.allclose(q[:, 0], 1.0)
+    assert h.at(np.array([0.45])) is None and h.at(np.array([1.5])) is None
+    assert TruthHistory().at(np.array([0.0])) is None
+
+
+def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose():
+    s = load_scenario("scenarios/regress-small.toml")
+    x0, x1, y0, y1 = s.area.bounds
+    pos, yaw = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), 1.5]), 0.3
+    q = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+    hist = TruthHistory()
+    for k in range(2001):  # hovering there from t = 0 to 2000 s
+        hist.append(float(k), pos, np.zeros(3), q)
+    spec = SynthesisSpec(s.scene, s.radar, s.radar.array, s.seed, realisation_area(s.area.bounds),
+                         nominal_surface_ref(s.radar, s.scene, 1.5))
+    triggers = []
+    clock = RadarClock(offset_s=500.0, drift_ppm=40.0)
+    vr = VirtualRadar(spec, hist, clock=clock, on_trigger=lambda t, c: triggers.append((t, c)), workers=0)
+    g = vr.geometry
+    ch0 = np.array(g.steps[0], dtype=np.int16)  # warm the kernels and the realisation cache first
+    _synthesize(spec, pos + g.tx_offset_body[g.channels[ch0, 0]], pos + g.rx_offset_body[g.channels[ch0, 1]], ch0,
+                np.repeat(q[None], 2, axis=0), 0)
+    speedup, w0 = 4.0, time.monotonic()
+    sim_now = lambda: 10.0 + (time.monotonic() - w0) * speedup  # noqa: E731
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    settings = settings_for_preset(s.radar.array, s.radar)
+    device = RadarDevice(SerialLink(os.ttyname(slave)), vr.source, settings, speedup=speedup,
+                         clock=vr.device_clock(speedup, sim_now), epoch=0.0, max_lag_cycles=50.0).start()
+    client = RadarClient(SerialLink(master), ack_timeout=0.5, retries=2)
+    try:
+        client.configure(settings)
+        client.start()
+        frames = [f for f in client.frames(max_frames=24, idle_timeout=10.0) if isinstance(f, AScanFrame)]
+        client.stop()
+        print(f"virtual radar: {vr.counters.steps} steps, {vr.counters.synth_s / vr.counters.steps * 1e3:.1f} ms "
+              f"synthesis per step")
+    finally:
+        device.close()
+        client.link.close()
+        os.close(slave)
+        os.close(master)
+    assert device.error is None and len(frames) == 24
+    assert vr.counters.no_pose == 0 and vr.counters.clipped == 0 and vr.counters.steps == 12
+    # the trigger events: one per cycle, at the vehicle time of the cycle's first step
+    first = [f for f in frames if f.step == 0]
+    assert [c for _, c in triggers][:2] == [first[0].cycle, first[2].cycle]
+    assert triggers[0][0] == pytest.approx(clock.vehicle_time(first[0].timestamp_us * 1e-6), abs=1e-9)
+    assert 10.0 <= triggers[0][0] <= 10.0 + 30.0
+    # each frame = the forward model at the true antennas of its trigger time, to half an int16 count
+    row = {(int(a), int(b)): k for k, (a, b) in enumerate(g.channels)}
+    c, sn = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1]])
+    for f in frames[:4]:
+        ch = np.array([row[(f.tx, f.rx)]], dtype=np.int16)
+        tx = pos + g.tx_offset_body[g.channels[ch, 0]] @ rot.T
+        rx = pos + g.rx_offset_body[g.channels[ch, 1]] @ rot.T
+        pair = [k for k, (a, b) in enumerate(settings.step_channels(f.step)) if (a, b) == (f.tx, f.rx)][0]
+        both = np.array([row[p] for p in settings.step_channels(f.step)], dtype=np.int16)
+        txb = pos + g.tx_offset_body[g.channels[both, 0]] @ rot.T
+        rxb = pos + g.rx_offset_body[g.channels[both, 1]] @ rot.T
+        want = _synthesize(spec, txb, rxb, both, np.repeat(q[None], 2, axis=0),
+                           1 + f.cycle * len(g.steps) + f.step)[pair]
+        got = f.samples.astype(np.float64) * vr.amplitude_scale
+        assert np.abs(got - want).max() <= 0.5 * vr.amplitude_scale * (1 + 1e-6)
+        assert np.abs(want).max() > 100 * vr.amplitude_scale  # real echoes, not an empty trace
+        assert np.allclose(tx[0], txb[pair]) and np.allclose(rx[0], rxb[pair])
