@@ -80,6 +80,16 @@ def survey_plan(s: Scenario, geometry: ArrayGeometry, mass_kg: float) -> SurveyP
     return dataclasses.replace(plan, sweeps=sweeps, area=(x0 + de, x1 + de, y0 + dn, y1 + dn))
 
 
+def dataset_header(s: Scenario, geometry: ArrayGeometry, scheme: str, creator: str) -> dict[str, Any]:
+    """DatasetWriter keyword arguments of a scenario's dataset: the array tables, the radar sampling, attributes."""
+    r = s.radar
+    attrs = {"scenario": s.name, "seed": s.seed, "scheme": scheme, "area": list(s.area.bounds), "creator": creator,
+             "array": geometry.name}
+    return dict(channels=geometry.channels, tx_offset_body=geometry.tx_offset_body,
+                rx_offset_body=geometry.rx_offset_body, dt=r.dt, t0=r.t0, f_min=r.f_min, f_max=r.f_max,
+                n_samples=r.n_samples, attrs=attrs)
+
+
 def fly_and_record(s: Scenario, run: RunDir, timer: StageTimer) -> dict[str, Any]:
     """Plan, fly, trigger, synthesise and record `dataset.h5`; returns the flight-side objects for the report."""
     from gprsar.forward.synthesize import synthesize
@@ -100,12 +110,8 @@ def fly_and_record(s: Scenario, run: RunDir, timer: StageTimer) -> dict[str, Any
         tl = radar_timeline(log, geometry, s.seed)
     if tl.n == 0:
         raise RuntimeError("the flight recorded no radar trigger on any sweep")
-    attrs = {"scenario": s.name, "seed": s.seed, "scheme": plan.scheme, "area": list(s.area.bounds),
-             "creator": "gprsar-twin simulator", "array": geometry.name}
+    writer_kw = dataset_header(s, geometry, plan.scheme, "gprsar-twin simulator")
     r = s.radar
-    writer_kw = dict(channels=geometry.channels, tx_offset_body=geometry.tx_offset_body,
-                     rx_offset_body=geometry.rx_offset_body, dt=r.dt, t0=r.t0, f_min=r.f_min, f_max=r.f_max,
-                     n_samples=r.n_samples, attrs=attrs)
     with timer.stage("synthesize+record") as progress:
         # one call for the whole flight: the rough surface, the stones and the noise level are one realisation
         res = synthesize(s.scene, r, geometry, tl.tx_pos_true, tl.rx_pos_true, tl.channel, tl.q_body_to_enu,

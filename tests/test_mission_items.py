@@ -11,7 +11,7 @@ from gprsar.geodesy import GeoPoint, wgs84_to_enu
 from gprsar.radar.array_presets import array_preset
 from sim.plan.battery import BatterySpec
 from sim.plan.mission_items import (messages_from_json, messages_to_json, mission_commands, mission_item_int_messages,
-                                    write_mission_items)
+                                    sweep_items, write_mission_items)
 from sim.plan.sweep_patterns import plan_survey
 
 A3X4 = array_preset("array-3x4")
@@ -32,6 +32,19 @@ def test_command_sequence():
     expect = np.array([(s.x, y) for s in PLAN.sweeps for y in (s.y_start, s.y_end)])
     assert np.max(np.abs(enu[:, :2] - expect)) < 0.01
     assert [c.params[3] for c in wps] == [0.0 if s.direction > 0 else 180.0 for s in PLAN.sweeps for _ in (0, 1)]
+
+
+def test_sweep_items_name_each_sweeps_end_waypoint():
+    cmds = mission_commands(PLAN, HOME)
+    items = sweep_items(PLAN)
+    assert sorted(items) == list(range(3, 3 + 2 * len(PLAN.sweeps), 2))
+    for seq, (k, d) in items.items():
+        s = PLAN.sweeps[k]
+        lat, lon = cmds[seq].params[4:6]
+        e = wgs84_to_enu(np.array([[lat, lon, HOME.alt_m]]), HOME)[0]
+        assert abs(e[0] - s.x) < 0.01 and abs(e[1] - s.y_end) < 0.01 and d == s.direction
+    with pytest.raises(ValueError, match="flight"):
+        sweep_items(PLAN, flight=5)
 
 
 def test_fixed_heading_and_land():

@@ -108,6 +108,18 @@ def mission_commands(plan: SurveyPlan, home: GeoPoint, *, flight: int | None = N
     return cmds
 
 
+def sweep_items(plan: SurveyPlan, *, flight: int | None = None) -> dict[int, tuple[int, int]]:
+    """Mission item number of each sweep's end waypoint -> (sweep index, direction) in `mission_commands`'s
+    layout (0 take-off, 1 speed, then a start and an end waypoint per sweep): while that item is the current one
+    the vehicle flies the sweep (the bench labels its A-scans with it)."""
+    flights = flight_indices(plan)
+    f = flights[0] if flight is None and len(flights) == 1 else flight
+    if f not in flights:
+        raise ValueError(f"plan has battery flights {flights}; pass flight=<index>")
+    sweeps = [s for s in plan.sweeps if s.flight == f]
+    return {3 + 2 * j: (s.index, s.direction) for j, s in enumerate(sweeps)}
+
+
 def _msg_cls():
     return MAV.MAVLink_mission_item_int_message
 

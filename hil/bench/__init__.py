@@ -1,0 +1,1 @@
+"""The bench software: recording geo-referenced radar frames from the live links, imaging, reporting."""

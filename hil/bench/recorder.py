@@ -1,0 +1,229 @@
+"""Bench recording: radar frames geo-referenced with the autopilot's telemetry, appended to the dataset live.
+
+Inputs, in any interleaving (live: as they arrive; replay: a whole .tlog then a whole radar capture):
+- MAVLink messages (pymavlink objects): LOCAL_POSITION_NED (position and velocity, NED about the vehicle's
+  local origin -> ENU + `origin_enu`), ATTITUDE_QUATERNION (FRD/NED -> body FLU -> ENU), GPS_RAW_INT (RTK
+  state), DISTANCE_SENSOR (height), MISSION_CURRENT (which sweep is flown), CAMERA_TRIGGER (the radar's
+  trigger line on the autopilot's capture input: vehicle time of each switching cycle's first step);
+- A-scan frames (hil.radar.frame_format.AScanFrame) with their radar timestamps.
+The radar clock is mapped to the vehicle clock from the (cycle's first-step timestamp, CAMERA_TRIGGER) pairs
+(hil.georef.clock_map); a frame is placed (hil.georef.phase_centres) once the telemetry has passed its vehicle
+time, so a pose is interpolated, never extrapolated; without a pose (a telemetry gap) it is written flagged
+LINK_GAP | POS_NONE with zero positions (the dataset needs finite numbers; the flags say they are none).
+Frames flown on a sweep (MISSION_CURRENT = a sweep's end waypoint, sim.plan.mission_items.sweep_items) are
+appended with that sweep's index and direction; frames off the sweeps (take-off, turns, return) are counted
+and left out, as the offline runner leaves them out.
+"""
+
+from __future__ import annotations
+
+import bisect
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gprsar.io import flags as F
+from gprsar.io.dataset import DatasetWriter
+from gprsar.radar.array_presets import ArrayGeometry
+from hil.frames import ned_to_enu, q_frd_ned_to_flu_enu
+from hil.georef.clock_map import ClockMap, ClockMapError, from_triggers
+from hil.georef.phase_centres import place_scans
+from hil.georef.pose_track import PoseTrack
+from hil.radar.frame_format import AScanFrame
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class RecorderCounters:
+    """What the recorder did with what it got."""
+
+    frames: int = 0  # A-scan frames received
+    written: int = 0  # scans appended to the dataset
+    off_sweep: int = 0  # frames acquired off the sweeps (not written)
+    no_pose: int = 0  # written flagged: no pose at their time (telemetry gap or outside it)
+    rtk_not_fixed: int = 0  # written with RTK float / none
+    bad_channel: int = 0  # frames whose (tx, rx) is not a channel of the array (dropped, counted)
+    triggers: int = 0  # CAMERA_TRIGGER messages
+    telemetry: int = 0  # telemetry messages used
+    rejected_telemetry: int = 0  # out of order / non-finite samples refused by the pose track
+    by_sweep: dict = field(default_factory=dict)  # sweep index -> scans written
+
+
+class BenchRecorder:
+    """Feed with on_message / on_frame; `flush()` appends what can be placed; `finish()` the rest."""
+
+    def __init__(self, writer: DatasetWriter, geometry: ArrayGeometry, *, sweeps: dict[int, tuple[int, int]],
+                 amplitude_scale: float, origin_enu: np.ndarray | None = None,
+                 ref_lever_body: np.ndarray | None = None, max_gap_s: float = 0.5,
+                 on_sweep_done: Callable[[int], None] | None = None) -> None:
+        """sweeps: mission item -> (sweep, direction); amplitude_scale: physical value per count [1/m];
+        origin_enu [m]: ENU of the vehicle's local NED origin; max_gap_s [s]: longest telemetry gap bridged;
+        on_sweep_done(sweep) is called once a sweep's last scans are written."""
+        self.writer, self.geometry = writer, geometry
+        self.sweeps = dict(sweeps)
+        self.amplitude_scale = float(amplitude_scale)
+        self.origin_enu = np.zeros(3) if origin_enu is None else np.asarray(origin_enu, dtype=np.float64)
+        self.ref_lever_body = ref_lever_body
+        self.track = PoseTrack(max_gap_s=max_gap_s)
+        self.on_sweep_done = on_sweep_done
+        self.counters = RecorderCounters()
+        self.clock: ClockMap | None = None
+        self._row = {(int(t), int(r)): k for k, (t, r) in enumerate(geometry.channels)}
+        self._cycle_ts: dict[int, float] = {}  # cycle -> radar time of its first step [s]
+        self._trigger_t: dict[int, float] = {}  # CAMERA_TRIGGER seq -> vehicle time [s]
+        self._pairs_used = 0
+        self._pending: list[AScanFrame] = []
+        self._t_stream = [-np.inf, -np.inf]  # vehicle time of the newest position, attitude sample [s]
+        self._t_latest = -np.inf  # the older of the two: frames up to it can be placed [s]
+        self._mission_t: list[float] = []  # vehicle times of MISSION_CURRENT changes
+        self._mission_seq: list[int] = []
+        self._height_t: list[float] = []
+        self._height: list[float] = []
+        self._open_sweep: int | None = None
+
+    # ----- inputs
+    def on_message(self, msg: Any) -> None:
+        """One MAVLink message (others are ignored)."""
+        t = msg.get_type()
+        if t == "LOCAL_POSITION_NED":
+            tv = msg.time_boot_ms * 1e-3
+            ok = self.track.add_position(tv, ned_to_enu(np.array([msg.x, msg.y, msg.z])) + self.origin_enu,
+                                         ned_to_enu(np.array([msg.vx, msg.vy, msg.vz])))
+            self._count(ok, tv, 0)
+        elif t == "ATTITUDE_QUATERNION":
+            tv = msg.time_boot_ms * 1e-3
+            q = q_frd_ned_to_flu_enu(np.array([msg.q1, msg.q2, msg.q3, msg.q4]))
+            self._count(self.track.add_attitude(tv, q), tv, 1)
+        elif t == "GPS_RAW_INT":
+            self._count(self.track.add_fix(msg.time_usec * 1e-6, int(msg.fix_type)), None, -1)
+        elif t == "DISTANCE_SENSOR":
+            tv = msg.time_boot_ms * 1e-3
+            if (not self._height_t or tv > self._height_t[-1]) and msg.current_distance < msg.max_distance:
+                self._height_t.append(tv)
+                self._height.append(msg.current_distance * 0.01)
+        elif t == "MISSION_CURRENT":
+            seq = int(msg.seq)
+            if not self._mission_seq or seq != self._mission_seq[-1]:
+                self._mission_t.append(self._t_latest)  # no timestamp of its own: the telemetry's time
+                self._mission_seq.append(seq)
+        elif t == "CAMERA_TRIGGER":
+            self._trigger_t[int(msg.seq)] = msg.time_usec * 1e-6
+            self.counters.triggers += 1
+
+    def _count(self, ok: bool, tv: float | None, kind: int) -> None:
+        if ok:
+            self.counters.telemetry += 1
+            if kind >= 0 and tv is not None:
+                self._t_stream[kind] = max(self._t_stream[kind], tv)
+                self._t_latest = min(self._t_stream)  # both position and attitude have passed it
+        else:
+            self.counters.rejected_telemetry += 1
+
+    def on_frame(self, frame: AScanFrame) -> None:
+        """One A-scan frame from the radar."""
+        self.counters.frames += 1
+        if (frame.tx, frame.rx) not in self._row:
+            self.counters.bad_channel += 1
+            return
+        if frame.step == 0:
+            self._cycle_ts.setdefault(int(frame.cycle), frame.timestamp_us * 1e-6)
+        self._pending.append(frame)
+
+    # ----- clock
+    def _update_clock(self) -> None:
+        pairs = [(self._cycle_ts[c], tv) for c, tv in self._trigger_t.items() if c in self._cycle_ts]
+        if len(pairs) < 2 or (self.clock is not None and len(pairs) < self._pairs_used + 10):
+            return
+        r, v = np.array(pairs).T
+        try:
+            self.clock = from_triggers(r, v)
+            self._pairs_used = len(pairs)
+        except ClockMapError as e:
+            logger.warning("radar clock map: %s", e)
+
+    # ----- output
+    def _sweep_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sweep = np.full(t.size, -1, dtype=np.int32)
+        direction = np.zeros(t.size, dtype=np.int8)
+        for k, tk in enumerate(t):
+            i = bisect.bisect_right(self._mission_t, tk) - 1
+            if i >= 0:
+                sd = self.sweeps.get(self._mission_seq[i])
+                if sd is not None:
+                    sweep[k], direction[k] = sd
+        return sweep, direction
+
+    def _height_at(self, t: np.ndarray) -> np.ndarray:
+        if not self._height_t:
+            return np.full(t.size, np.nan)
+        i = np.searchsorted(np.array(self._height_t), t, side="right") - 1
+        h = np.array(self._height)[np.clip(i, 0, None)]
+        return np.where(i >= 0, h, np.nan)
+
+    def flush(self, final: bool = False) -> int:
+        """Append every pending frame whose vehicle time the telemetry has passed (final: all); rows written."""
+        self._update_clock()
+        if self.clock is None or not self._pending:
+            if final and self._pending:
+                logger.warning("%d frames never placed: no radar clock map (no CAMERA_TRIGGER pairs)",
+                               len(self._pending))
+            if final:
+                self._sweeps_closed(np.zeros(0, np.int32), True)
+            return 0
+        ts = self.clock.to_vehicle(np.array([f.timestamp_us * 1e-6 for f in self._pending]))
+        ready = np.ones(ts.size, bool) if final else ts <= self._t_latest
+        if not ready.any():
+            return 0
+        frames = [f for f, r in zip(self._pending, ready) if r]
+        self._pending = [f for f, r in zip(self._pending, ready) if not r]
+        t = ts[ready]
+        sweep, direction = self._sweep_at(t)
+        labels = sweep[np.argsort(t, kind="stable")]  # in acquisition order, off-sweep frames included
+        on = sweep >= 0
+        self.counters.off_sweep += int((~on).sum())
+        if not on.any():
+            self._sweeps_closed(labels, final)
+            return 0
+        frames = [f for f, o in zip(frames, on) if o]
+        t, sweep, direction = t[on], sweep[on], direction[on]
+        ch = np.array([self._row[(f.tx, f.rx)] for f in frames], dtype=np.int16)
+        placed = place_scans(t, ch, self.geometry, self.track, ref_lever_body=self.ref_lever_body)
+        missing = np.any(~np.isfinite(placed.tx_pos), axis=1) | np.any(~np.isfinite(placed.attitude), axis=1)
+        tx = np.where(missing[:, None], 0.0, placed.tx_pos)
+        rx = np.where(missing[:, None], 0.0, placed.rx_pos)
+        att = np.where(missing[:, None], np.array([1.0, 0.0, 0.0, 0.0]), placed.attitude)
+        flags = placed.flags
+        self.counters.no_pose += int(missing.sum())
+        self.counters.rtk_not_fixed += int(np.sum((F.position_quality(flags) != F.POS_RTK_FIXED) & ~missing))
+        samples = np.stack([f.samples for f in frames]).astype(np.float32) * np.float32(self.amplitude_scale)
+        self.writer.append(samples, t, ch, tx, rx, flags, attitude=att, height_agl=self._height_at(t),
+                           sweep=sweep, direction=direction)
+        self.counters.written += len(frames)
+        for k in np.unique(sweep):
+            self.counters.by_sweep[int(k)] = self.counters.by_sweep.get(int(k), 0) + int(np.sum(sweep == k))
+        self._sweeps_closed(labels, final)
+        return len(frames)
+
+    def _sweeps_closed(self, labels: np.ndarray, final: bool) -> None:
+        """Call on_sweep_done for each sweep whose scans are all written: the frames that follow it in time
+        belong elsewhere (a turn, the next sweep), or the recording is over (final)."""
+        for k in (int(x) for x in labels):
+            if k != self._open_sweep:
+                if self._open_sweep is not None:
+                    self._done(self._open_sweep)
+                self._open_sweep = k if k >= 0 else None
+        if final and self._open_sweep is not None:
+            self._done(self._open_sweep)
+            self._open_sweep = None
+
+    def _done(self, k: int) -> None:
+        if self.on_sweep_done is not None:
+            self.on_sweep_done(k)
+
+    def finish(self) -> int:
+        """Place and append everything still pending (after the flight); rows written."""
+        return self.flush(final=True)
