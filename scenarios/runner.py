@@ -144,7 +144,7 @@ def coverage_of_dataset(s: Scenario, dataset: Path) -> tuple[dict[str, Any], np.
     return stats, counts, (cell_along, cell_across)
 
 
-def _target_rows(s: Scenario, metrics: dict[str, Any] | None) -> list[dict[str, Any]]:
+def target_rows(s: Scenario, metrics: dict[str, Any] | None) -> list[dict[str, Any]]:
     """Per-target rows of report.json from the chain's metrics (targets in truth order, PSCR keyed by id)."""
     rows = []
     pscr = (metrics or {}).get("pscr_db", {})
@@ -206,7 +206,7 @@ def run_scenario(s: Scenario, out: str | Path, *, method: str | None = None, sho
         },
         "radar": {"a_scans": int(tl.n), "samples_per_scan": s.radar.n_samples,
                   "flagged_position": int(np.count_nonzero(F.position_quality(tl.flags) != F.POS_RTK_FIXED))},
-        "targets": _target_rows(s, metrics),
+        "targets": target_rows(s, metrics),
         "detection": {"pd": json_safe(match.get("pd")), "false_alarms": int(match.get("false_alarms", 0)),
                       "false_alarms_per_m2": json_safe(match.get("false_alarms_per_m2", 0.0)),
                       "detections": int(summary.get("n_detections", 0))},

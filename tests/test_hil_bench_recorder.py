@@ -75,7 +75,7 @@ def record(path, events):
                       dt=5e-11, t0=0.0, f_min=1e9, f_max=3e9, n_samples=512)
     done = []
     rec = BenchRecorder(w, G, sweeps={3: (0, 1)}, amplitude_scale=SCALE, origin_enu=ORIGIN, max_gap_s=0.3,
-                        on_sweep_done=done.append)
+                        on_sweep_done=lambda k, r: done.append((k, r.n_scans)))
     for k, (_, e) in enumerate(events):
         if isinstance(e, AScanFrame):
             rec.on_frame(e)
@@ -96,7 +96,7 @@ def test_recorder_places_flags_and_replays_identically(tmp_path):
     assert c.frames == 1200 and c.triggers == 100 and c.bad_channel == 0
     assert rec.clock is not None and rec.clock.drift_ppm == pytest.approx(-40.0, abs=0.5)  # vehicle per radar
     assert c.written + c.off_sweep == c.frames and c.off_sweep > 0
-    assert done == [0]
+    assert done == [(0, c.written)]
     t = ds.time
     assert t.min() >= 5.0 - 0.1 and t.max() <= 27.0 + 0.1  # only the sweep
     # every written scan at its true vehicle time (the radar clock mapped back)

@@ -27,6 +27,7 @@ import numpy as np
 
 from gprsar.io import flags as F
 from gprsar.io.dataset import DatasetWriter
+from gprsar.io.records import ScanRecords
 from gprsar.radar.array_presets import ArrayGeometry
 from hil.frames import ned_to_enu, q_frd_ned_to_flu_enu
 from hil.georef.clock_map import ClockMap, ClockMapError, from_triggers
@@ -59,10 +60,12 @@ class BenchRecorder:
     def __init__(self, writer: DatasetWriter, geometry: ArrayGeometry, *, sweeps: dict[int, tuple[int, int]],
                  amplitude_scale: float, origin_enu: np.ndarray | None = None,
                  ref_lever_body: np.ndarray | None = None, max_gap_s: float = 0.5,
-                 on_sweep_done: Callable[[int], None] | None = None) -> None:
+                 on_sweep_done: Callable[[int, ScanRecords], None] | None = None,
+                 sampling: tuple[float, float, float, float] = (5e-11, 0.0, 1e9, 3e9)) -> None:
         """sweeps: mission item -> (sweep, direction); amplitude_scale: physical value per count [1/m];
         origin_enu [m]: ENU of the vehicle's local NED origin; max_gap_s [s]: longest telemetry gap bridged;
-        on_sweep_done(sweep) is called once a sweep's last scans are written."""
+        on_sweep_done(sweep, records) gets each sweep's scans once its last ones are written (live imaging);
+        sampling: (dt [s], t0 [s], f_min [Hz], f_max [Hz]) of those records."""
         self.writer, self.geometry = writer, geometry
         self.sweeps = dict(sweeps)
         self.amplitude_scale = float(amplitude_scale)
@@ -84,6 +87,8 @@ class BenchRecorder:
         self._height_t: list[float] = []
         self._height: list[float] = []
         self._open_sweep: int | None = None
+        self.sampling = sampling
+        self._rows: dict[int, list[dict[str, np.ndarray]]] = {}  # sweep -> chunks written (for on_sweep_done)
 
     # ----- inputs
     def on_message(self, msg: Any) -> None:
@@ -204,7 +209,13 @@ class BenchRecorder:
                            sweep=sweep, direction=direction)
         self.counters.written += len(frames)
         for k in np.unique(sweep):
-            self.counters.by_sweep[int(k)] = self.counters.by_sweep.get(int(k), 0) + int(np.sum(sweep == k))
+            sel = sweep == k
+            self.counters.by_sweep[int(k)] = self.counters.by_sweep.get(int(k), 0) + int(np.sum(sel))
+            if self.on_sweep_done is not None:
+                self._rows.setdefault(int(k), []).append(
+                    {"samples": samples[sel], "time": t[sel], "channel": ch[sel], "tx_pos": tx[sel],
+                     "rx_pos": rx[sel], "flags": flags[sel], "attitude": att[sel], "sweep": sweep[sel],
+                     "direction": direction[sel]})
         self._sweeps_closed(labels, final)
         return len(frames)
 
@@ -221,8 +232,15 @@ class BenchRecorder:
             self._open_sweep = None
 
     def _done(self, k: int) -> None:
-        if self.on_sweep_done is not None:
-            self.on_sweep_done(k)
+        chunks = self._rows.pop(k, [])
+        if self.on_sweep_done is None or not chunks:
+            return
+        g = self.geometry
+        dt, t0, f_min, f_max = self.sampling
+        cat = {name: np.concatenate([c[name] for c in chunks]) for name in chunks[0]}
+        self.on_sweep_done(k, ScanRecords(channels=g.channels, tx_offset_body=g.tx_offset_body,
+                                          rx_offset_body=g.rx_offset_body, dt=dt, t0=t0, f_min=f_min, f_max=f_max,
+                                          **cat))
 
     def finish(self) -> int:
         """Place and append everything still pending (after the flight); rows written."""

@@ -1,0 +1,75 @@
+"""report.json / report.md of a bench session: targets (PSCR, detected), detection, what the links carried,
+and, when an offline run of the same scenario is given, its PSCR per target beside the bench's."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from gprsar.io.json_values import json_safe
+from scenarios.model import Scenario
+
+
+def _pscr(row: dict[str, Any]) -> float | None:
+    return (row.get("pscr_db") or {}).get("psm")
+
+
+def write_bench_report(s: Scenario, out: Path, session: dict[str, Any], summary: dict[str, Any],
+                       offline: dict[str, Any] | None, *, speedup: float, wall_s: float) -> dict[str, Any]:
+    """Write report.json and report.md into `out`; returns the report dict."""
+    from scenarios.runner import target_rows
+
+    metrics = summary.get("metrics", {})
+    match = metrics.get("match", {})
+    rows = target_rows(s, metrics)
+    if offline is not None:
+        off = {r["id"]: r for r in offline["targets"]}
+        for r in rows:
+            o = off.get(r["id"], {})
+            r["offline_pscr_db"] = _pscr(o) if o else None
+            r["offline_detected"] = o.get("detected") if o else None
+            a, b = _pscr(r), r["offline_pscr_db"]
+            r["delta_pscr_db"] = None if a is None or b is None else a - b
+    rec = session["recorder"]
+    report = {
+        "scenario": s.name, "mode": "hil", "scheme": session["scheme"], "seed": s.seed, "speedup": speedup,
+        "wall_s": wall_s, "targets": rows,
+        "detection": {"pd": json_safe(match.get("pd")), "false_alarms": int(match.get("false_alarms", 0)),
+                      "false_alarms_per_m2": json_safe(match.get("false_alarms_per_m2", 0.0)),
+                      "detections": int(summary.get("n_detections", 0))},
+        "radar": {"frames": rec["frames"], "written": rec["written"], "off_sweep": rec["off_sweep"],
+                  "no_pose": rec["no_pose"], "rtk_not_fixed": rec["rtk_not_fixed"],
+                  "parser": session["radar_parser"], "client": session["radar_client"]},
+        "clock_map": session["clock_map"], "link": session["link"], "live": session["live"],
+        "mission": {"items": session["mission_items"], "upload_s": session["upload_s"]},
+        "offline": None if offline is None else {"pd": offline["detection"]["pd"],
+                                                 "false_alarms": offline["detection"]["false_alarms"]},
+    }
+    report = json_safe(report)
+    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    lines = [f"# Bench (HIL) run: {s.name}", "",
+             f"Scheme {report['scheme']}, seed {s.seed}, SPEEDUP {speedup:g}, {wall_s:.0f} s wall.", "",
+             "| target | depth [m] | PSCR PSM [dB] | detected |" + (" offline PSCR [dB] | difference [dB] |"
+                                                                    if offline else ""),
+             "|---|---|---|---|" + ("---|---|" if offline else "")]
+    for r in rows:
+        p = _pscr(r)
+        cells = [r["id"], f"{r['depth_m']:.2f}", "-" if p is None else f"{p:.1f}", "yes" if r["detected"] else "no"]
+        if offline:
+            o, d = r.get("offline_pscr_db"), r.get("delta_pscr_db")
+            cells += ["-" if o is None else f"{o:.1f}", "-" if d is None else f"{d:+.1f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    det = report["detection"]
+    rad = report["radar"]
+    lines += ["", f"Pd {det['pd']}, {det['false_alarms']} false alarms ({det['false_alarms_per_m2']} per m²)"
+              + (f"; offline Pd {report['offline']['pd']}, {report['offline']['false_alarms']} false alarms"
+                 if offline else "") + ".", "",
+              f"Radar: {rad['frames']} frames received, {rad['written']} written, {rad['off_sweep']} off the sweeps, "
+              f"{rad['no_pose']} without a pose, {rad['rtk_not_fixed']} without RTK fixed; parser "
+              f"{rad['parser'].get('crc_errors', 0)} CRC errors, {rad['parser'].get('seq_gaps', 0)} sequence gaps.",
+              f"Live imaging: {report['live']['sweeps_imaged']} sweeps, mean update "
+              f"{report['live']['update_s_mean'] if report['live']['update_s_mean'] is not None else float('nan'):.2f} s, "
+              f"{report['live']['detections_announced']} detections announced.", ""]
+    (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
+    return report

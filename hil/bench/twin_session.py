@@ -1,0 +1,111 @@
+"""`make hil-twin`: the bench session against the twin standing in for both the autopilot and the radar.
+
+Starts `python -m hil.twin --radar` (the MAVLink vehicle on UDP, the virtual radar on a pty, both on the
+scenario's terrain, wind, sensors and scene) as a separate process, runs hil.bench.session against it over
+the real socket and the real pty, then processes and scores the recorded dataset like a scenario run and
+writes report.json / report.md (with the offline run's PSCR beside it when asked).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from hil.bench.report import write_bench_report
+from hil.bench.session import BenchConfig, BenchError, run_session
+from scenarios.model import Scenario
+
+logger = logging.getLogger(__name__)
+_RADAR_LINE = re.compile(r"virtual radar \(\S+\) on (\S+); amplitude scale (\S+) 1/m per count")
+
+
+def _free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class TwinProcess:
+    """`python -m hil.twin --radar` in a child process; its radar pty path and amplitude scale from its stdout."""
+
+    def __init__(self, scenario: str, *, speedup: float, seed: int | None = None, api_port: int | None = None,
+                 start_timeout_s: float = 180.0) -> None:
+        """scenario: library name or .toml path; start_timeout_s [s] (a cold numba cache compiles first)."""
+        self.api_port = api_port or _free_udp_port()
+        cmd = [sys.executable, "-m", "hil.twin", "--scenario", scenario, "--speedup", str(speedup), "--radar",
+               "--api-port", str(self.api_port), "--gcs-port", "0"] + (["--seed", str(seed)] if seed is not None
+                                                                       else [])
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        self.lines: list[str] = []
+        self.radar_path: str | None = None
+        self.amplitude_scale: float | None = None
+        found = threading.Event()
+
+        def pump() -> None:
+            assert self.proc.stdout is not None
+            for line in self.proc.stdout:
+                self.lines.append(line.rstrip())
+                m = _RADAR_LINE.search(line)
+                if m:
+                    self.radar_path, self.amplitude_scale = m.group(1), float(m.group(2))
+                    found.set()
+            found.set()
+
+        self._pump = threading.Thread(target=pump, name="twin-stdout", daemon=True)
+        self._pump.start()
+        if not found.wait(start_timeout_s) or self.radar_path is None:
+            tail = "\n".join(self.lines[-20:])
+            self.stop()
+            raise BenchError(f"the twin did not start its radar within {start_timeout_s:.0f} s:\n{tail}")
+        logger.info("twin up: API port %d, radar on %s", self.api_port, self.radar_path)
+
+    def stop(self, timeout: float = 15.0) -> int | None:
+        """SIGTERM, wait up to timeout [s], kill if needed; the exit code."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5.0)
+        self._pump.join(2.0)
+        return self.proc.returncode
+
+
+def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: float = 10.0,
+                     compare_offline: bool = False, announce: Callable[[str], None] = print) -> dict[str, Any]:
+    """The whole `make hil-twin` run into `out`; returns report.json's content."""
+    from scenarios.runner import process_scenario_dataset
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    twin = TwinProcess(scenario_ref, speedup=speedup, seed=s.seed)
+    announce(f"twin vehicle on udp 127.0.0.1:{twin.api_port}, virtual radar on {twin.radar_path}")
+    try:
+        session = run_session(BenchConfig(s, f"udpin:127.0.0.1:{twin.api_port}", twin.radar_path, out,
+                                          amplitude_scale=twin.amplitude_scale or 1.0), announce)
+    finally:
+        rc = twin.stop()
+        (out / "twin.log").write_text("\n".join(twin.lines) + "\n", encoding="utf-8")
+    announce(f"twin stopped (exit {rc}); processing the recorded dataset")
+    summary = process_scenario_dataset(s, out / "dataset.h5", out)
+    offline = None
+    if compare_offline:
+        from scenarios.runner import run_scenario
+
+        announce("offline run of the same scenario for comparison")
+        offline = run_scenario(s, out / "offline", show=False)
+    report = write_bench_report(s, out, session, summary, offline, speedup=speedup,
+                                wall_s=time.monotonic() - t0)
+    return report
