@@ -131,3 +131,44 @@ def test_garbage_and_mutated_flood():
         assert b.link.counters.bad_data >= n_garbage + n_mutated
         assert b.link.wait_for("GLOBAL_POSITION_INT", timeout=2) is not None
         assert b.link.state == LinkState.CONNECTED and b.link._thread.is_alive()
+
+
+def _wait(cond, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not cond():
+        time.sleep(0.02)
+    return cond()
+
+
+def test_reboot_during_a_link_loss_noticed_after_the_new_clock_passed_the_old():
+    """2.6 s of boot clock, then a reboot and 4 s of silence: the new boot reads ~4 s > 2.6 s when heard again."""
+    with Bench() as b:
+        tel = TelemetryCapture(b.link)
+        time.sleep(2.6)  # the boot clock's rate is known once the readings span 2 s
+        assert b.link.boot_clock.rate == pytest.approx(1.0, abs=0.05) and b.link.boots == 1
+        b.vehicle.go_silent(4.0)
+        b.vehicle.restart()
+        assert _wait(lambda: b.link.state == LinkState.LOST, 2.0)
+        assert _wait(lambda: b.link.state == LinkState.CONNECTED and b.link.counters.reboots == 1, 6.0)
+        ev = [e for e in b.link.events if e.kind == "reboot"][0]
+        assert ev.detail["rule"] == "behind_silence" and ev.detail["new_boot_ms"] > ev.detail["previous_boot_ms"]
+        assert b.link.boots == 2 and b.link.counters.clock_jumps == 0
+        assert b.link.wait_for("ATTITUDE", timeout=2) is not None
+        tel.close()
+        (gap,) = b.link.gaps
+        s = tel.series["position_global"]
+        assert set(s.boot) == {1, 2} and not any(gap.contains(t) for t in s.t_bench)
+        assert all(bt == (1 if t <= gap.start else 2) for t, bt in zip(s.t_bench, s.boot))
+
+
+def test_long_silence_of_a_fast_clock_is_neither_reboot_nor_jump():
+    """A twin-like vehicle clock at 4x real time, silent 2 s: it comes back 8 s further on, as expected."""
+    with Bench(vehicle_kw={"clock_rate": 4.0}) as b:
+        time.sleep(2.6)
+        assert b.link.boot_clock.rate == pytest.approx(4.0, rel=0.05)
+        b.vehicle.go_silent(2.0)
+        assert _wait(lambda: b.link.state == LinkState.LOST, 2.0)
+        assert _wait(lambda: b.link.state == LinkState.CONNECTED, 4.0)
+        assert b.link.wait_for("ATTITUDE", timeout=2) is not None
+        c = b.link.counters
+        assert (c.link_losses, c.reboots, c.clock_jumps, b.link.boots) == (1, 0, 0, 1)

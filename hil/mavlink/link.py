@@ -4,7 +4,9 @@ The receive loop runs in one background thread (`start()` / `close()`); callback
 must be quick. Times are `time.monotonic()` seconds (bench clock) unless named `*_wall` (Unix time, s).
 Link loss: no message from the vehicle (its system id) for `loss_timeout` s -> state LOST and a `LinkGap`
 opened at the last message received; it closes at the next message. Nothing is invented for the gap.
-Reboot: a vehicle `time_boot_ms` going backwards by more than `reboot_threshold_s` -> a "reboot" event.
+Reboot: the autopilot's boot clock (time_boot_ms or a boot-relative time_usec) going backwards by more than
+`reboot_threshold_s`, or reading that much below where it must be after a silence (hil.mavlink.boot) -> a "reboot"
+event and `boots` + 1; messages then belong to the new boot.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from typing import Any
 
 from pymavlink import mavutil
 
+from hil.mavlink.boot import BootTracker, boot_time_s
 from hil.mavlink.connection import MAV, open_connection
 from hil.mavlink.signing import SigningCounters, configure_signing
 
@@ -145,8 +148,13 @@ class VehicleLink:
                  loss_timeout: float = 2.0, heartbeat_period: float = 1.0, reboot_threshold_s: float = 1.0,
                  clock_jump_threshold_s: float = 1.0, reconnect_min_s: float = 0.5, reconnect_max_s: float = 5.0,
                  reopen_on_loss: bool = True, signing: SigningConfig | None = None,
-                 connection_factory: Callable[[], mavutil.mavfile] | None = None):
-        """Configure (nothing opened until start()); times in s, ids 0..255."""
+                 connection_factory: Callable[[], mavutil.mavfile] | None = None, clock_runs_in_gaps: bool = True):
+        """Configure (nothing opened until start()); times in s, ids 0..255.
+
+        clock_runs_in_gaps: the vehicle's boot clock keeps running while it is silent (hardware, a free-running
+        twin), so a reboot during a link loss is found even when the new boot's clock has passed the old one's;
+        False for a lockstep SITL whose clock may pause (then only a clock going backwards is a reboot).
+        """
         if loss_timeout <= 0 or heartbeat_period <= 0:
             raise ValueError("loss_timeout and heartbeat_period must be > 0 s")
         self.url = url
@@ -178,7 +186,10 @@ class VehicleLink:
         self._waiters: list[_Waiter] = []
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._boot: tuple[float, int] | None = None  # (bench monotonic, time_boot_ms) of the latest
+        self.boot_clock = BootTracker(reboot_threshold_s=reboot_threshold_s,
+                                      clock_jump_threshold_s=clock_jump_threshold_s,
+                                      clock_runs_in_gaps=clock_runs_in_gaps)
+        self._quiet: float | None = None  # bench monotonic when the socket was last seen empty
         self._next_reopen = 0.0
         self._backoff = reconnect_min_s
 
@@ -214,6 +225,11 @@ class VehicleLink:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    @property
+    def boots(self) -> int:
+        """Vehicle boots seen on this link: 0 before the first boot-time reading, 1 + the reboots since."""
+        return self.boot_clock.boots
 
     # ---- sending ----
     @property
@@ -259,6 +275,12 @@ class VehicleLink:
         """Call fn(event) in the receive thread for each LinkEvent."""
         with self._cb_lock:
             self._event_callbacks.append(fn)
+
+    def remove_event_callback(self, fn: Callable[[LinkEvent], None]) -> None:
+        """Undo on_event."""
+        with self._cb_lock:
+            if fn in self._event_callbacks:
+                self._event_callbacks.remove(fn)
 
     def expect(self, msg_type: str | set[str] | list[str] | None,
                condition: Callable[[Any], bool] | None = None) -> Expectation:
@@ -356,6 +378,9 @@ class VehicleLink:
                     if msg is None:
                         break
                     self._handle(msg)
+                t_check = time.monotonic()
+                if not conn.select(0.0):  # nothing queued: whatever arrives next was sent after t_check
+                    self._quiet = t_check
                 self._update_counters(conn)
             except Exception as e:  # I/O error (serial unplugged, TCP reset): re-open with backoff
                 logger.warning("receive on %s failed: %s", self.url, e)
@@ -413,9 +438,10 @@ class VehicleLink:
                 self._backoff = self.reconnect_min_s
                 self._emit("restored", now, {"gap_s": gap.duration})
             self.last_rx, self._last_rx_wall = now, now_w
-            boot_ms = getattr(msg, "time_boot_ms", None)
-            if boot_ms is not None:
-                self._check_boot(now, int(boot_ms), mtype)
+            if msg.get_srcComponent() == self.target_component:  # other components have their own clocks
+                boot_s = boot_time_s(msg)
+                if boot_s is not None:
+                    self._check_boot(now, boot_s, mtype)
         with self._cb_lock:
             fns = list(self._callbacks.get(mtype, ())) + list(self._callbacks.get("*", ()))
             waiters = list(self._waiters)
@@ -427,17 +453,12 @@ class VehicleLink:
         for w in waiters:
             w.offer(msg)
 
-    def _check_boot(self, now: float, boot_ms: int, mtype: str) -> None:
-        if self._boot is not None:
-            t0, b0 = self._boot
-            back = (b0 - boot_ms) / 1000.0
-            ahead = (boot_ms - b0) / 1000.0 - (now - t0)
-            if back > self.reboot_threshold_s:
-                self.counters.reboots += 1
-                self._emit("reboot", now, {"previous_boot_ms": b0, "new_boot_ms": boot_ms, "msg": mtype})
-            elif ahead > self.clock_jump_threshold_s:
-                self.counters.clock_jumps += 1
-                self._emit("clock_jump", now, {"previous_boot_ms": b0, "new_boot_ms": boot_ms, "jump_s": ahead})
-            elif back > 0:  # a little out of order between message types: keep the latest
-                return
-        self._boot = (now, boot_ms)
+    def _check_boot(self, now: float, boot_s: float, mtype: str) -> None:
+        ch = self.boot_clock.update(now, boot_s, self._quiet)
+        if ch is None:
+            return
+        if ch.kind == "reboot":
+            self.counters.reboots += 1
+        else:
+            self.counters.clock_jumps += 1
+        self._emit(ch.kind, now, {**ch.detail, "msg": mtype})

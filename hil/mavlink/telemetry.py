@@ -5,7 +5,9 @@ or time_usec [s] where the message has one). Series for geo-referencing: "positi
 alt, relative_alt [m]; plus east, north, up [m] when a home is given), "position_enu" (LOCAL_POSITION_NED as
 ENU x, y, z [m] and vx, vy, vz [m/s] via hil.frames), "attitude" (roll, pitch, yaw [rad], FRD/NED as sent),
 "gps" (fix_type, satellites), "distance" (DISTANCE_SENSOR current_distance [m]). Only received samples are
-stored; link-loss gaps come from the link and RTK-fix losses are recorded as intervals.
+stored; link-loss gaps come from the link and RTK-fix losses are recorded as intervals. Every record and sample
+carries the vehicle boot it came from (`link.boots` when received): vehicle times restart at a reboot, so they
+are comparable only within one boot; the TIMESYNC estimate restarts at a reboot too.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from gprsar.geodesy import GeoPoint
 from hil.frames import ned_to_enu
 from hil.mavlink.connection import MAV
 from hil.mavlink.geo import item_enu
-from hil.mavlink.link import LinkGap, VehicleLink
+from hil.mavlink.link import LinkEvent, LinkGap, VehicleLink
 from hil.mavlink.timesync import ClockSync
 from hil.mavlink.tlog import TlogWriter
 
@@ -39,6 +41,7 @@ class Record:
     t_vehicle: float | None
     msg_type: str
     msg: Any
+    boot: int = 0  # the vehicle boot (link.boots) it came from
 
 
 @dataclass
@@ -52,12 +55,13 @@ class RtkLoss:
 
 @dataclass
 class Series:
-    """A time series: bench times [s], vehicle times [s] (NaN if none) and named value columns."""
+    """A time series: bench times [s], vehicle times [s] (NaN if none), vehicle boots and named value columns."""
 
     columns: tuple[str, ...]
     t_bench: list[float] = field(default_factory=list)
     t_vehicle: list[float] = field(default_factory=list)
     rows: list[tuple[float, ...]] = field(default_factory=list)
+    boot: list[int] = field(default_factory=list)
 
     def array(self) -> np.ndarray:
         """Values [n, len(columns)]."""
@@ -99,10 +103,12 @@ class TelemetryCapture:
         self._lock = threading.Lock()
         self._fix: int | None = None
         link.add_callback("*", self._on_msg)
+        link.on_event(self._on_event)
 
     def close(self) -> None:
         """Detach from the link and close the .tlog."""
         self.link.remove_callback("*", self._on_msg)
+        self.link.remove_event_callback(self._on_event)
         if self.tlog is not None:
             self.tlog.close()
 
@@ -123,6 +129,10 @@ class TelemetryCapture:
         return got
 
     # ---- recording ----
+    def _on_event(self, ev: LinkEvent) -> None:
+        if ev.kind == "reboot":  # the vehicle's clock restarted: offsets from the old boot do not apply
+            self.clock.restart(ev.t)
+
     def _on_msg(self, msg: Any) -> None:
         t = getattr(msg, "_mono", time.monotonic())
         tw = getattr(msg, "_timestamp", time.time())
@@ -133,33 +143,35 @@ class TelemetryCapture:
         if mtype == "TIMESYNC" and msg.tc1 != 0 and from_vehicle:
             self.clock.on_reply(msg.tc1, msg.ts1, int(t * 1e9))
         tv = vehicle_time(msg)
+        boot = self.link.boots
         with self._lock:
             if self.keep_records and len(self.records) < self.max_records:
-                self.records.append(Record(t, tw, tv, mtype, msg))
+                self.records.append(Record(t, tw, tv, mtype, msg, boot))
             if from_vehicle:
-                self._series(t, tv, mtype, msg)
+                self._series(t, tv, mtype, msg, boot)
 
-    def _add(self, name: str, t: float, tv: float | None, row: tuple[float, ...]) -> None:
+    def _add(self, name: str, t: float, tv: float | None, row: tuple[float, ...], boot: int) -> None:
         s = self.series[name]
         s.t_bench.append(t)
         s.t_vehicle.append(float("nan") if tv is None else tv)
         s.rows.append(row)
+        s.boot.append(boot)
 
-    def _series(self, t: float, tv: float | None, mtype: str, m: Any) -> None:
+    def _series(self, t: float, tv: float | None, mtype: str, m: Any, boot: int) -> None:
         if mtype == "GLOBAL_POSITION_INT":
             alt = m.alt * 1e-3
             enu = item_enu(m.lat, m.lon, alt, self.home) if self.home else (np.nan, np.nan, np.nan)
-            self._add("position_global", t, tv, (m.lat * 1e-7, m.lon * 1e-7, alt, m.relative_alt * 1e-3, *enu))
+            self._add("position_global", t, tv, (m.lat * 1e-7, m.lon * 1e-7, alt, m.relative_alt * 1e-3, *enu), boot)
         elif mtype == "LOCAL_POSITION_NED":
             p = ned_to_enu(np.array([m.x, m.y, m.z]))
             v = ned_to_enu(np.array([m.vx, m.vy, m.vz]))
-            self._add("position_enu", t, tv, (*map(float, p), *map(float, v)))
+            self._add("position_enu", t, tv, (*map(float, p), *map(float, v)), boot)
         elif mtype == "ATTITUDE":
-            self._add("attitude", t, tv, (m.roll, m.pitch, m.yaw))
+            self._add("attitude", t, tv, (m.roll, m.pitch, m.yaw), boot)
         elif mtype == "DISTANCE_SENSOR":
-            self._add("distance", t, tv, (m.current_distance * 1e-2,))
+            self._add("distance", t, tv, (m.current_distance * 1e-2,), boot)
         elif mtype == "GPS_RAW_INT":
-            self._add("gps", t, tv, (float(m.fix_type), float(m.satellites_visible)))
+            self._add("gps", t, tv, (float(m.fix_type), float(m.satellites_visible)), boot)
             fix = int(m.fix_type)
             if fix != RTK_FIXED and (self._fix is None or self._fix == RTK_FIXED):
                 self.rtk_losses.append(RtkLoss(t, fix))

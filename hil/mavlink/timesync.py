@@ -3,7 +3,8 @@
 We send TIMESYNC(tc1=0, ts1=bench ns); the vehicle answers tc1=its ns, ts1 echoed. With the round trip
 rtt = t_rx - ts1, the offset (vehicle - bench) is tc1 - (ts1 + rtt/2). Drift is the Theil-Sen slope (robust to
 outliers) of offset against bench time over the last `window` samples; a sample off the fit by more than
-`jump_threshold_s` is a clock jump: the window restarts there and the jump is recorded.
+`jump_threshold_s` is a clock jump: the window restarts there and the jump is recorded. A vehicle reboot
+(`restart()`, called by hil.mavlink.telemetry on the link's "reboot" event) empties the window too.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ class ClockSync:
         self.window, self.jump_threshold_s, self.max_rtt_s = window, jump_threshold_s, max_rtt_s
         self.samples: list[SyncSample] = []
         self.jumps: list[tuple[float, float]] = []  # (bench time [s], jump [s])
+        self.restarts: list[float] = []  # bench times [s] of restart()
         self.rejected = 0
         self._lock = threading.Lock()
 
@@ -62,6 +64,13 @@ class ClockSync:
             self.samples.append(s)
             del self.samples[:-self.window]
         return s
+
+    def restart(self, t_bench: float) -> None:
+        """Forget the samples (the vehicle rebooted at bench time t_bench [s]): its clock is a new one."""
+        with self._lock:
+            self.samples = []
+            self.restarts.append(t_bench)
+        logger.info("clock sync restarted (vehicle reboot)")
 
     def _fit_locked(self) -> tuple[float, float, float]:
         t = np.array([s.t_bench for s in self.samples])
