@@ -3,6 +3,7 @@
 import random
 import socket
 import time
+from collections.abc import Callable
 
 import pytest
 
@@ -133,7 +134,8 @@ def test_garbage_and_mutated_flood():
         assert b.link.state == LinkState.CONNECTED and b.link._thread.is_alive()
 
 
-def _wait(cond, timeout: float) -> bool:
+def _wait(cond: Callable[[], bool], timeout: float) -> bool:
+    """Poll cond() every 20 ms until true or `timeout` s passed; its last value."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and not cond():
         time.sleep(0.02)

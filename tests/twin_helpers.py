@@ -16,8 +16,10 @@ HOME = DEFAULT_HOME
 
 
 def make_twin(api_port: int, *, speedup: float = 4.0, seed: int = 3, wind_speed: float = 1.0,
-              signing_key: bytes | None = None) -> TwinVehicle:
-    """A twin (not started) on flat ground in a light wind, streaming to 127.0.0.1:api_port only."""
+              signing_key: bytes | None = None, bind_port: int = 0) -> TwinVehicle:
+    """A twin (not started) on flat ground in a light wind, on 127.0.0.1:bind_port (0: any), streaming to
+    127.0.0.1:api_port only."""
     setup = TwinSetup(Terrain(), WindConfig(mean_speed=wind_speed), RtkConfig(), RangefinderConfig(), ImuConfig(),
                       seed=seed)
-    return build_twin(setup, HOME, speedup=speedup, api_port=api_port, gcs_port=None, signing_key=signing_key)
+    return build_twin(setup, HOME, speedup=speedup, api_port=api_port, gcs_port=None, signing_key=signing_key,
+                      bind_port=bind_port)
