@@ -4,6 +4,7 @@ It sends (udpout to the GCS port) HEARTBEAT from component 1, SYSTEM_TIME, GPS_R
 ATTITUDE, LOCAL_POSITION_NED at `rate_hz`, answers TIMESYNC and serves the mission protocol. Faults:
 drop_items (ignore the first arrival of those item seqs), duplicate_requests, legacy_requests (MISSION_REQUEST
 non-INT), mission_mute, ack_error, corrupt_readback, go_silent(duration), restart(), clock_jump(s), fix_type.
+gps_first sends GPS_RAW_INT (no time_boot_ms) ahead of SYSTEM_TIME in each burst.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ class FakeVehicle:
     """A thread that plays an autopilot (sysid 1, compid 1) talking to udpin:127.0.0.1:`gcs_port`."""
 
     def __init__(self, gcs_port: int, *, sysid: int = 1, rate_hz: float = 20.0, key: bytes | None = None,
-                 clock_offset_s: float = 0.0, clock_rate: float = 1.0):
+                 clock_offset_s: float = 0.0, clock_rate: float = 1.0, gps_first: bool = False):
         self.gcs_port, self.sysid, self.rate_hz, self.key = gcs_port, sysid, rate_hz, key
+        self.gps_first = gps_first
         self.clock_offset_s, self.clock_rate = clock_offset_s, clock_rate
         self.fix_type = 6
         self.lat, self.lon, self.alt_mm, self.rel_alt_mm = 473977418, 85455939, 500000, 10000
@@ -116,9 +118,12 @@ class FakeVehicle:
     def _telemetry(self) -> None:
         b = self.boot_s()
         ms, us = int(b * 1000) & 0xFFFFFFFF, int(b * 1e6)
+        gps = MAV.MAVLink_gps_raw_int_message(us, self.fix_type, self.lat, self.lon, self.alt_mm, 80, 120, 500, 0, 14)
+        if self.gps_first:
+            self.send(gps)
         self.send(MAV.MAVLink_system_time_message(int(time.time() * 1e6), ms))
-        self.send(MAV.MAVLink_gps_raw_int_message(us, self.fix_type, self.lat, self.lon, self.alt_mm, 80, 120, 500,
-                                                  0, 14))
+        if not self.gps_first:
+            self.send(gps)
         self.send(MAV.MAVLink_global_position_int_message(ms, self.lat, self.lon, self.alt_mm, self.rel_alt_mm,
                                                           100, 200, -30, 9000))
         self.send(MAV.MAVLink_attitude_message(ms, 0.01, 0.02, 1.5, 0.0, 0.0, 0.0))

@@ -18,15 +18,13 @@ def feed(bt: BootTracker, t0: float, b0: float, seconds: float, rate: float = 1.
 
 def test_boot_time_of_messages():
     att = MAV.MAVLink_attitude_message(12345, 0, 0, 0, 0, 0, 0)
-    gps_boot = MAV.MAVLink_gps_raw_int_message(7_000_000, 6, 0, 0, 0, 0, 0, 0, 0, 10)
-    gps_unix = MAV.MAVLink_gps_raw_int_message(1_700_000_000_000_000, 6, 0, 0, 0, 0, 0, 0, 0, 10)
-    gps_zero = MAV.MAVLink_gps_raw_int_message(0, 6, 0, 0, 0, 0, 0, 0, 0, 10)
     st = MAV.MAVLink_system_time_message(1_700_000_000_000_000, 4000)
+    gps = MAV.MAVLink_gps_raw_int_message(7_000_000, 6, 0, 0, 0, 0, 0, 0, 0, 10)  # a fix time: may stand still
+    servo = MAV.MAVLink_servo_output_raw_message(4_000_000_000, 0, *[1500] * 8)  # uint32 us: wraps at 71.6 min
     hb = MAV.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3)
     assert boot_time_s(att) == pytest.approx(12.345)
-    assert boot_time_s(gps_boot) == pytest.approx(7.0)
     assert boot_time_s(st) == pytest.approx(4.0)  # its time_boot_ms, not the Unix time_usec
-    assert boot_time_s(gps_unix) is None and boot_time_s(gps_zero) is None and boot_time_s(hb) is None
+    assert boot_time_s(gps) is None and boot_time_s(servo) is None and boot_time_s(hb) is None
 
 
 def test_rate_estimated_robustly():

@@ -143,8 +143,10 @@ def _wait(cond: Callable[[], bool], timeout: float) -> bool:
 
 
 def test_reboot_during_a_link_loss_noticed_after_the_new_clock_passed_the_old():
-    """2.6 s of boot clock, then a reboot and 4 s of silence: the new boot reads ~4 s > 2.6 s when heard again."""
-    with Bench() as b:
+    """2.6 s of boot clock, then a reboot and 4 s of silence: the new boot reads ~4 s > 2.6 s when heard again.
+
+    HEARTBEAT and GPS_RAW_INT (no time_boot_ms) come first after the gap: tagged with the boot found after them."""
+    with Bench(vehicle_kw={"gps_first": True}) as b:
         tel = TelemetryCapture(b.link)
         time.sleep(2.6)  # the boot clock's rate is known once the readings span 2 s
         assert b.link.boot_clock.rate == pytest.approx(1.0, abs=0.05) and b.link.boots == 1
@@ -158,9 +160,13 @@ def test_reboot_during_a_link_loss_noticed_after_the_new_clock_passed_the_old():
         assert b.link.wait_for("ATTITUDE", timeout=2) is not None
         tel.close()
         (gap,) = b.link.gaps
-        s = tel.series["position_global"]
-        assert set(s.boot) == {1, 2} and not any(gap.contains(t) for t in s.t_bench)
-        assert all(bt == (1 if t <= gap.start else 2) for t, bt in zip(s.t_bench, s.boot))
+        for name in ("position_global", "gps"):
+            s = tel.series[name]
+            assert set(s.boot) == {1, 2} and not any(gap.contains(t) for t in s.t_bench)
+            assert all(bt == (1 if t <= gap.start else 2) for t, bt in zip(s.t_bench, s.boot)), name
+        recs = [r for r in tel.records if r.msg.get_srcSystem() == 1]
+        assert all(r.boot == (1 if r.t_bench <= gap.start else 2) for r in recs)
+        assert recs[-1].boot == 2 and [r.msg_type for r in recs if r.t_bench >= gap.end][0] != "SYSTEM_TIME"
 
 
 def test_long_silence_of_a_fast_clock_is_neither_reboot_nor_jump():

@@ -1,7 +1,9 @@
 """The vehicle's boot clock seen from the bench: boot count, reboots and clock jumps.
 
-Fed with (bench receive time [s, monotonic], vehicle boot time [s]) of each message that carries a boot time
-(`boot_time_s`). Two rules find a reboot:
+Fed with (bench receive time [s, monotonic], vehicle boot time [s]) of each autopilot message with a time_boot_ms
+(`boot_time_s`; not time_usec: it may be Unix time, a uint32 that wraps every 71.6 min (SERVO_OUTPUT_RAW) or
+a sensor time that stops while the sensor does (ArduPilot's GPS_RAW_INT is the last fix time)). Two rules find
+a reboot:
   * backwards: the boot clock reads more than `reboot_threshold_s` below the latest reading;
   * behind the silence: after the bench *saw its socket empty* for q s since the latest reading (`t_quiet`, so a
     bench-side stall that only delays queued messages does not count), an unrebooted vehicle's clock has run at
@@ -24,18 +26,11 @@ import numpy as np
 
 logger = logging.getLogger(__name__)
 
-UNIX_US_MIN = 10**15  # time_usec above this (~31.7 years) is Unix time, below it time since boot (MAVLink spec)
-
 
 def boot_time_s(msg: Any) -> float | None:
-    """Vehicle time since boot [s] of a message: time_boot_ms, or a boot-relative time_usec; else None."""
+    """Vehicle time since boot [s] of a message: its time_boot_ms, None if it has none."""
     ms = getattr(msg, "time_boot_ms", None)
-    if ms is not None:
-        return ms * 1e-3
-    us = getattr(msg, "time_usec", None)
-    if us is not None and 0 < us < UNIX_US_MIN:
-        return us * 1e-6
-    return None
+    return None if ms is None else ms * 1e-3
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,9 @@ ENU x, y, z [m] and vx, vy, vz [m/s] via hil.frames), "attitude" (roll, pitch, y
 "gps" (fix_type, satellites), "distance" (DISTANCE_SENSOR current_distance [m]). Only received samples are
 stored; link-loss gaps come from the link and RTK-fix losses are recorded as intervals. Every record and sample
 carries the vehicle boot it came from (`link.boots` when received): vehicle times restart at a reboot, so they
-are comparable only within one boot; the TIMESYNC estimate restarts at a reboot too.
+are comparable only within one boot; the TIMESYNC estimate restarts at a reboot too. After a link-loss gap, what
+arrives before the autopilot's first time_boot_ms (HEARTBEAT, GPS_RAW_INT, ...) is tagged with the boot that
+reading tells (the link decides a reboot on it).
 """
 
 from __future__ import annotations
@@ -15,13 +17,14 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from gprsar.geodesy import GeoPoint
 from hil.frames import ned_to_enu
+from hil.mavlink.boot import boot_time_s
 from hil.mavlink.connection import MAV
 from hil.mavlink.geo import item_enu
 from hil.mavlink.link import LinkEvent, LinkGap, VehicleLink
@@ -30,6 +33,7 @@ from hil.mavlink.tlog import TlogWriter
 
 logger = logging.getLogger(__name__)
 RTK_FIXED = MAV.GPS_FIX_TYPE_RTK_FIXED
+MAX_UNSURE = 100_000  # entries tagged provisionally after a gap; beyond that (no time_boot_ms at all) keep them
 
 
 @dataclass(frozen=True)
@@ -102,6 +106,9 @@ class TelemetryCapture:
         }
         self._lock = threading.Lock()
         self._fix: int | None = None
+        self._unsure = False  # a gap closed and no boot-time reading since: the boot of what arrives is open
+        self._unsure_records: list[int] = []
+        self._unsure_samples: list[tuple[str, int]] = []
         link.add_callback("*", self._on_msg)
         link.on_event(self._on_event)
 
@@ -132,6 +139,18 @@ class TelemetryCapture:
     def _on_event(self, ev: LinkEvent) -> None:
         if ev.kind == "reboot":  # the vehicle's clock restarted: offsets from the old boot do not apply
             self.clock.restart(ev.t)
+        elif ev.kind == "restored":
+            with self._lock:
+                self._unsure = True
+
+    def _settle_boot_locked(self, boot: int) -> None:
+        """The first boot-time reading after a gap: what came before it since the gap is from `boot`."""
+        for i in self._unsure_records:
+            if self.records[i].boot != boot:
+                self.records[i] = replace(self.records[i], boot=boot)
+        for name, i in self._unsure_samples:
+            self.series[name].boot[i] = boot
+        self._unsure, self._unsure_records, self._unsure_samples = False, [], []
 
     def _on_msg(self, msg: Any) -> None:
         t = getattr(msg, "_mono", time.monotonic())
@@ -144,9 +163,15 @@ class TelemetryCapture:
             self.clock.on_reply(msg.tc1, msg.ts1, int(t * 1e9))
         tv = vehicle_time(msg)
         boot = self.link.boots
+        tells_boot = (from_vehicle and msg.get_srcComponent() == self.link.target_component
+                      and boot_time_s(msg) is not None)
         with self._lock:
+            if self._unsure and (tells_boot or len(self._unsure_records) + len(self._unsure_samples) > MAX_UNSURE):
+                self._settle_boot_locked(boot)
             if self.keep_records and len(self.records) < self.max_records:
                 self.records.append(Record(t, tw, tv, mtype, msg, boot))
+                if self._unsure:
+                    self._unsure_records.append(len(self.records) - 1)
             if from_vehicle:
                 self._series(t, tv, mtype, msg, boot)
 
@@ -156,6 +181,8 @@ class TelemetryCapture:
         s.t_vehicle.append(float("nan") if tv is None else tv)
         s.rows.append(row)
         s.boot.append(boot)
+        if self._unsure:
+            self._unsure_samples.append((name, len(s.boot) - 1))
 
     def _series(self, t: float, tv: float | None, mtype: str, m: Any, boot: int) -> None:
         if mtype == "GLOBAL_POSITION_INT":
