@@ -2,7 +2,7 @@
 
 `garbage_datagrams(n, seed)` yields n (kind, datagram) pairs, deterministic for a seed, cheap enough for 10^6:
   random     1..300 random bytes (slices of a seeded random pool);
-  mutated    a real packet with 1..3 bytes changed (each change a real change: CRC-16 rejects it but for ~2^-16);
+  mutated    a real packet with 1..3 distinct bytes changed (CRC-16 rejects it but for ~2^-16);
   truncated  a real packet (mutated or not: ArduPilot/PX4 packets a radio cut short) cut to 1..len-1 bytes;
   oversize   281..2048 bytes (1 in 50 of them up to 65507, the largest IPv4 UDP payload): a clean GCS HEARTBEAT
              first in half of them (`clean` counts those: each is one valid message the vehicle must decode), then
@@ -58,8 +58,7 @@ class GarbageStats:
 
 def _mutate(rng: random.Random, pkt: bytes) -> bytearray:
     b = bytearray(pkt)
-    for _ in range(rng.randint(1, 3)):
-        i = rng.randrange(len(b))
+    for i in rng.sample(range(len(b)), min(rng.randint(1, 3), len(b))):  # distinct bytes: no flip undone
         b[i] ^= rng.randint(1, 255)
     return b
 

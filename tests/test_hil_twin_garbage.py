@@ -117,8 +117,8 @@ def run_garbage(n: int, seed: int) -> tuple[GarbageStats, float]:
         assert c.handler_errors == 0
         assert c.bad > n // 4  # undecodable bytes in most datagrams
         assert sum(c.by_type.values()) == c.messages
-        # each clean HEARTBEAT at the start of an oversize datagram decoded (a mutated one passing CRC-16 adds)
-        assert c.by_type.get("HEARTBEAT", 0) >= stats.clean
+        # each clean HEARTBEAT at the start of an oversize datagram decoded; a mutated one passes CRC-16 ~2^-16
+        assert stats.clean <= c.by_type.get("HEARTBEAT", 0) <= stats.clean + max(3, n // 100_000)
         logger.info("%d datagrams %s (largest %d B, %d clean HEARTBEATs) in %.1f s: %.0f/s; twin read %d, "
                     "%d messages (%d HEARTBEAT, %d types), %d bad, kernel drops %s", n, stats.datagrams,
                     stats.largest, stats.clean, wall, n / wall, c.datagrams - read0, c.messages,

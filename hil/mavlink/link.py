@@ -4,9 +4,8 @@ The receive loop runs in one background thread (`start()` / `close()`); callback
 must be quick. Times are `time.monotonic()` seconds (bench clock) unless named `*_wall` (Unix time, s).
 Link loss: no message from the vehicle (its system id) for `loss_timeout` s -> state LOST and a `LinkGap`
 opened at the last message received; it closes at the next message. Nothing is invented for the gap.
-Reboot: the autopilot's boot clock (time_boot_ms) going backwards by more than
-`reboot_threshold_s`, or reading that much below where it must be after a silence (hil.mavlink.boot) -> a "reboot"
-event and `boots` + 1; messages then belong to the new boot.
+Reboot: the autopilot's boot clock (time_boot_ms) going backwards by more than `reboot_threshold_s`, or reading
+that much below where it must be after a silence (hil.mavlink.boot) -> a "reboot" event and `boots` + 1.
 """
 
 from __future__ import annotations
