@@ -22,7 +22,8 @@ def twin_setup(*, seed: int = 3, wind_speed: float = 1.0) -> TwinSetup:
 
 
 def make_twin(api_port: int, *, speedup: float = 4.0, seed: int = 3, wind_speed: float = 1.0,
-              signing_key: bytes | None = None) -> TwinVehicle:
-    """A twin (not started) on flat ground in a light wind, streaming to 127.0.0.1:api_port only."""
+              signing_key: bytes | None = None, bind_port: int = 0) -> TwinVehicle:
+    """A twin (not started) on flat ground in a light wind, on 127.0.0.1:bind_port (0: any), streaming to
+    127.0.0.1:api_port only."""
     return build_twin(twin_setup(seed=seed, wind_speed=wind_speed), HOME, speedup=speedup, api_port=api_port,
-                      gcs_port=None, signing_key=signing_key)
+                      gcs_port=None, signing_key=signing_key, bind_port=bind_port)
