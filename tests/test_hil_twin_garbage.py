@@ -117,6 +117,8 @@ def run_garbage(n: int, seed: int) -> tuple[GarbageStats, float]:
         assert c.handler_errors == 0
         assert c.bad > n // 4  # undecodable bytes in most datagrams
         assert sum(c.by_type.values()) == c.messages
+        assert not any(k.startswith("UNKNOWN_") for k in c.by_type)  # noise with an unknown id is bad, not heard
+        assert len(c.by_type) <= 40  # the dialect's types the noise happened to hit, not one per random id
         # each clean HEARTBEAT at the start of an oversize datagram decoded; a mutated one passes CRC-16 ~2^-16
         assert stats.clean <= c.by_type.get("HEARTBEAT", 0) <= stats.clean + max(3, n // 100_000)
         logger.info("%d datagrams %s (largest %d B, %d clean HEARTBEATs) in %.1f s: %.0f/s; twin read %d, "

@@ -177,7 +177,9 @@ class TwinVehicle:
             self.peers.pop(addr, None)
             return
         for m in msgs:
-            if m.get_type() == "BAD_DATA":
+            # BAD_DATA, and UNKNOWN_<id>: a message id outside the dialect, whose CRC pymavlink cannot check
+            # (line noise with a 0xFD in it); PX4's parser drops both, so they never count as "heard"
+            if m.get_type() == "BAD_DATA" or m.get_type().startswith("UNKNOWN_"):
                 c.bad += 1
                 continue
             c.messages += 1
