@@ -80,6 +80,7 @@ class BenchRecorder:
         self._trigger_t: dict[int, float] = {}  # CAMERA_TRIGGER seq -> vehicle time [s]
         self._pairs_used = 0
         self._pending: list[AScanFrame] = []
+        self._last_radar_t = -np.inf
         self._t_stream = [-np.inf, -np.inf]  # vehicle time of the newest position, attitude sample [s]
         self._t_latest = -np.inf  # the older of the two: frames up to it can be placed [s]
         self._mission_t: list[float] = []  # vehicle times of MISSION_CURRENT changes
@@ -137,6 +138,19 @@ class BenchRecorder:
         if frame.step == 0:
             self._cycle_ts.setdefault(int(frame.cycle), frame.timestamp_us * 1e-6)
         self._pending.append(frame)
+        self._last_radar_t = max(self._last_radar_t, frame.timestamp_us * 1e-6)
+
+    @property
+    def latest_frame_vehicle_t(self) -> float:
+        """Vehicle time [s] of the newest frame received (-inf before the clock map or any frame)."""
+        if self.clock is None or not np.isfinite(self._last_radar_t):
+            return -np.inf
+        return float(self.clock.to_vehicle(self._last_radar_t))
+
+    @property
+    def latest_telemetry_t(self) -> float:
+        """Vehicle time [s] up to which both position and attitude telemetry have arrived."""
+        return float(self._t_latest)
 
     # ----- clock
     def _update_clock(self) -> None:

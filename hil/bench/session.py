@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import queue
 import threading
 import time
 from dataclasses import dataclass
@@ -70,9 +71,10 @@ class BenchConfig:
     flight_timeout_s: float = 1800.0
     live_imaging: bool = True
     rerun: bool = True
+    radar_drain_s: float = 120.0  # longest wait after landing for the radar's last frames [s wall]
 
 
-def _mission(s: Scenario):
+def mission_of(s: Scenario):
     """Plan, mission items of battery flight 0, sweep items, survey energy [Wh] and capacity [Wh]."""
     from scenarios import component_configs as cc
     from scenarios.runner import survey_plan
@@ -91,6 +93,13 @@ def _mission(s: Scenario):
             flight_energy_wh(times.per_flight_s[0], battery), battery.capacity_wh, times.per_flight_s[0])
 
 
+def local_origin_enu(home_position: Any, home: GeoPoint) -> np.ndarray:
+    """ENU [m] (about the survey's home) of the vehicle's local NED origin, from a HOME_POSITION message."""
+    hp = home_position
+    home_enu = wgs84_to_enu(np.array([hp.latitude * 1e-7, hp.longitude * 1e-7, hp.altitude * 1e-3]), home)
+    return home_enu - ned_to_enu(np.array([hp.x, hp.y, hp.z]))
+
+
 def _command(link: VehicleLink, cmd: int, *params: float, timeout: float = 5.0) -> None:
     p = list(params) + [0.0] * (7 - len(params))
     link.send(link.mav.command_long_encode(1, 1, cmd, 0, *p))
@@ -100,13 +109,18 @@ def _command(link: VehicleLink, cmd: int, *params: float, timeout: float = 5.0) 
 
 
 class _LiveView:
-    """Sweep-by-sweep PSM image, new detections on the console, and the Rerun recording."""
+    """Sweep-by-sweep PSM image, new detections on the console, and the Rerun recording, in its own thread (the
+    recorder hands sweeps over and goes on: imaging never holds up the links)."""
 
     def __init__(self, s: Scenario, out: Path, rerun: bool, announce: Callable[[str], None]) -> None:
         from gprsar.chain.live import LiveImager
+        from gprsar.chain.pipeline import ChainConfig
         from scenarios import component_configs as cc
 
-        cfg = dataclasses.replace(cc.chain_config(s, method="psm"), average_scope="sweep")
+        kw = cc.chain_config(s, method="psm")
+        # the soil's permittivity: the lane file's (as the offline processing takes it from the dataset's scene)
+        kw["eps_r"] = kw["eps_r"] if kw["eps_r"] is not None else s.scene.eps_r_top
+        cfg = ChainConfig(**kw, average_scope="sweep")
         self.imager = LiveImager(cfg, s.area.bounds, h_ref=s.flight.height_agl)
         self.detection = cc.detection_config(s)
         self.announce = announce
@@ -118,8 +132,27 @@ class _LiveView:
 
             self.rec = RerunRecorder(out / "recording.rrd", application_id="gprsar-twin-bench")
             self.rec.log_area(s.area.bounds, s.scene.targets)
+        self._queue: queue.Queue = queue.Queue()
+        self.errors: list[BaseException] = []
+        self._thread = threading.Thread(target=self._run, name="bench-live-imaging", daemon=True)
+        self._thread.start()
 
     def sweep(self, k: int, records: ScanRecords) -> None:
+        """Queue one finished sweep for imaging (returns at once)."""
+        self._queue.put((k, records))
+
+    def _run(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            try:
+                self._image(*item)
+            except Exception as e:  # noqa: BLE001 - live imaging is a view: report, keep recording
+                self.errors.append(e)
+                logger.exception("live imaging of sweep %d failed", item[0])
+
+    def _image(self, k: int, records: ScanRecords) -> None:
         """Add one finished sweep; announce detections not seen before (30 cm apart)."""
         from gprsar.detect.cfar_detector import detect
 
@@ -143,10 +176,14 @@ class _LiveView:
             if dets:
                 self.rec.log_detections(np.array([[d.x, d.y, d.z] for d in dets]), np.array([d.score for d in dets]))
 
-    def close(self) -> None:
-        """Close the Rerun recording."""
+    def close(self, timeout: float = 120.0) -> None:
+        """Image the sweeps still queued (up to timeout [s]), then close the Rerun recording (once)."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join(timeout)
         if self.rec is not None:
             self.rec.close()
+            self.rec = None
 
 
 def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> dict[str, Any]:
@@ -155,7 +192,7 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     geometry = array_preset(s.radar.array)
-    plan, home, items, sweeps, required_wh, capacity_wh, flight_s = _mission(s)
+    plan, home, items, sweeps, required_wh, capacity_wh, flight_s = mission_of(s)
     from scenarios.runner import dataset_header
 
     header = dataset_header(s, geometry, plan.scheme, "gprsar-twin bench (HIL)")
@@ -179,8 +216,7 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
         hp = link.wait_for("HOME_POSITION", timeout=10.0)
         if hp is None:
             raise BenchError("no HOME_POSITION from the vehicle")
-        home_enu = wgs84_to_enu(np.array([hp.latitude * 1e-7, hp.longitude * 1e-7, hp.altitude * 1e-3]), home)
-        origin_enu = home_enu - ned_to_enu(np.array([hp.x, hp.y, hp.z]))
+        origin_enu = local_origin_enu(hp, home)
         gps = link.wait_for("GPS_RAW_INT", lambda m: m.fix_type == 6, timeout=30.0)
         if gps is None:
             raise BenchError("no RTK-fixed GPS_RAW_INT within 30 s: not arming")
@@ -246,17 +282,33 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
                 recorder.flush()
             if time.monotonic() > t_end:
                 raise BenchError(f"the flight did not end within {cfg.flight_timeout_s:.0f} s")
-        announce("landed and disarmed")
+        # the radar may be behind the vehicle (synthesis or a slow line): take its frames up to the landing
+        with lock:
+            t_landed = recorder.latest_telemetry_t
+        t_wait, last_n = time.monotonic() + cfg.radar_drain_s, -1
+        while time.monotonic() < t_wait:
+            with lock:
+                recorder.flush()
+                behind = recorder.latest_frame_vehicle_t < t_landed
+                n = recorder.counters.frames
+            if not behind or (n == last_n and not radar_thread.is_alive()):
+                break
+            last_n = n
+            time.sleep(0.5)
+        announce(f"landed and disarmed; {recorder.counters.frames} radar frames received")
         stop.set()
         radar_thread.join(10.0)
         with lock:
             recorder.finish()
         writer.close()
         writer = None
+        if live is not None:
+            live.close()
         rc = recorder.counters
         session = {
             "scenario": s.name, "scheme": plan.scheme, "seed": s.seed, "mavlink": cfg.mavlink_url,
             "radar_port": cfg.radar_port, "wall_s": time.monotonic() - t_start, "mission_items": len(items),
+            "amplitude_scale": cfg.amplitude_scale, "origin_enu": origin_enu.tolist(),
             "upload_s": upload_s, "recorder": dataclasses.asdict(rc),
             "clock_map": dataclasses.asdict(recorder.clock) if recorder.clock else None,
             "radar_client": client.counters.as_dict(),

@@ -38,12 +38,13 @@ class TwinProcess:
     """`python -m hil.twin --radar` in a child process; its radar pty path and amplitude scale from its stdout."""
 
     def __init__(self, scenario: str, *, speedup: float, seed: int | None = None, api_port: int | None = None,
-                 start_timeout_s: float = 180.0) -> None:
+                 start_timeout_s: float = 180.0, radar_truth: str | None = None) -> None:
         """scenario: library name or .toml path; start_timeout_s [s] (a cold numba cache compiles first)."""
         self.api_port = api_port or _free_udp_port()
         cmd = [sys.executable, "-m", "hil.twin", "--scenario", scenario, "--speedup", str(speedup), "--radar",
                "--api-port", str(self.api_port), "--gcs-port", "0"] + (["--seed", str(seed)] if seed is not None
-                                                                       else [])
+                                                                       else []) \
+            + (["--radar-truth", radar_truth] if radar_truth else [])
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
                                      env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.lines: list[str] = []
@@ -82,6 +83,28 @@ class TwinProcess:
         return self.proc.returncode
 
 
+def georeference_error(dataset: Path, truth_npz: Path) -> dict[str, Any] | None:
+    """The bench's TX positions against the twin's true ones, per axis [m]: mean, rms, max, scans compared."""
+    import numpy as np
+
+    from gprsar.io import flags as F
+    from gprsar.io.dataset import read_dataset
+
+    if not Path(truth_npz).exists():
+        return None
+    d = read_dataset(dataset, with_truth=False)
+    tr = np.load(truth_npz)
+    key = {(round(float(t), 6), int(c)): k for k, (t, c) in enumerate(zip(tr["t"], tr["channel"]))}
+    pairs = [(i, key.get((round(float(t), 6), int(c)))) for i, (t, c) in enumerate(zip(d.time, d.channel))]
+    ok = [(i, j) for i, j in pairs if j is not None and F.position_quality(d.flags[i]) != F.POS_NONE]
+    if not ok:
+        return None
+    i, j = np.array(ok).T
+    e = d.tx_pos[i] - tr["tx_pos"][j]
+    return {"scans": int(i.size), "mean_m": e.mean(axis=0).tolist(), "rms_m": np.sqrt((e ** 2).mean(axis=0)).tolist(),
+            "max_m": np.abs(e).max(axis=0).tolist()}
+
+
 def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: float = 10.0,
                      compare_offline: bool = False, announce: Callable[[str], None] = print) -> dict[str, Any]:
     """The whole `make hil-twin` run into `out`; returns report.json's content."""
@@ -90,7 +113,7 @@ def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: floa
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    twin = TwinProcess(scenario_ref, speedup=speedup, seed=s.seed)
+    twin = TwinProcess(scenario_ref, speedup=speedup, seed=s.seed, radar_truth=str(out / "radar_truth.npz"))
     announce(f"twin vehicle on udp 127.0.0.1:{twin.api_port}, virtual radar on {twin.radar_path}")
     try:
         session = run_session(BenchConfig(s, f"udpin:127.0.0.1:{twin.api_port}", twin.radar_path, out,
@@ -100,6 +123,9 @@ def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: floa
         (out / "twin.log").write_text("\n".join(twin.lines) + "\n", encoding="utf-8")
     announce(f"twin stopped (exit {rc}); processing the recorded dataset")
     summary = process_scenario_dataset(s, out / "dataset.h5", out)
+    georef = georeference_error(out / "dataset.h5", out / "radar_truth.npz")
+    if georef:
+        session["georeference_error"] = georef
     offline = None
     if compare_offline:
         from scenarios.runner import run_scenario

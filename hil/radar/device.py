@@ -229,6 +229,8 @@ class RadarDevice:
             if self.free_running:
                 self._free_us = int(round(self._next_step_us))
                 return  # one step per loop turn: control messages keep being answered
+            for msg in self.link.receive(0.0):  # behind schedule: still answer the host between steps
+                self.handle(msg)
 
     def run_once(self, max_wait: float = 0.05) -> None:
         """Send the steps that are due, then wait up to `max_wait` [s] (less if a step falls due) for the host."""

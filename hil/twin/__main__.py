@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import signal
 import sys
 from typing import Sequence
@@ -28,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "unsigned or wrongly signed messages (hil.mavlink.signing.create_key_file makes one)")
     p.add_argument("--radar", action="store_true", help="also serve the virtual radar (forward model along the true "
                    "antenna positions) on a pseudo-terminal, whose path is printed (hil/PROTOCOL.md)")
+    p.add_argument("--radar-truth", default=None, help="with --radar: write the true antenna positions of every "
+                   "A-scan sent to this .npz on exit (for the bench's geo-referencing error)")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -64,6 +67,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         spec = SynthesisSpec(s.scene, s.radar, s.radar.array, s.seed, realisation_area(s.area.bounds),
                              nominal_surface_ref(s.radar, s.scene, f.height_agl))
         radar = build_radar(v, spec, settings_for_preset(s.radar.array, s.radar), speedup=args.speedup)
+    if args.speedup > 0 and 3.0 * args.speedup > v.params.get("COM_DL_LOSS_T"):
+        # a client's 1 Hz wall heartbeat is heard every SPEEDUP simulated seconds (hil.twin.failsafe)
+        v.params.set("COM_DL_LOSS_T", math.ceil(3.0 * args.speedup))
     host, port = v.address
     print(f"twin vehicle (scenario {s.name}, seed {s.seed}, speedup {args.speedup:g}) listening on "
           f"udp {host}:{port}; sending to " + ", ".join(f"{h}:{p}" for h, p in v.targets)
@@ -84,6 +90,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if radar is not None:
             radar.close()
+            c = radar.radar.counters
+            print(f"virtual radar: {c.steps} steps synthesised ({c.synth_s / max(c.steps, 1) * 1e3:.1f} ms each), "
+                  f"{c.no_pose} without a pose, {c.clipped} samples clipped, {c.triggers} triggers; "
+                  f"device sent {radar.device.counters.frames_sent}, dropped {radar.device.counters.frames_dropped}",
+                  flush=True)
+            if args.radar_truth:
+                radar.radar.save_truth(args.radar_truth)
         v.sock.close()
         st = v.driver.stats
         c = v.counters

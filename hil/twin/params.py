@@ -69,3 +69,8 @@ class ParamTable:
     def get(self, name: str) -> float:
         """Value of parameter `name`."""
         return self.params[self._index[name]].value
+
+    def set(self, name: str, value: float) -> None:
+        """Set parameter `name` (an INT32 one rounded); KeyError for an unknown name."""
+        p = self.params[self._index[name]]
+        p.value = int(round(value)) if p.type == MAV_PARAM_TYPE_INT32 else float(value)

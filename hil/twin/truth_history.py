@@ -17,8 +17,8 @@ from sim.trigger.radar_trigger import interp_hermite, interp_quat
 class TruthHistory:
     """Ring of (t [s], position [m ENU], velocity [m/s ENU], q body FLU -> ENU) of the last `capacity` steps."""
 
-    def __init__(self, capacity: int = 4096) -> None:
-        """capacity: control steps kept (4096 = 41 s at 100 Hz)."""
+    def __init__(self, capacity: int = 30_000) -> None:
+        """capacity: control steps kept (30000 = 300 s at 100 Hz: how far the radar may fall behind)."""
         self.capacity = int(capacity)
         self._t = np.full(self.capacity, np.nan)
         self._x = np.zeros((self.capacity, 10))  # p 3, v 3, q 4
@@ -40,6 +40,14 @@ class TruthHistory:
         """Time of the newest step [s] (nan before the first)."""
         with self._lock:
             return float(self._t[(self._n - 1) % self.capacity]) if self._n else float("nan")
+
+    @property
+    def oldest_t(self) -> float:
+        """Time of the oldest step still kept [s] (nan before the first)."""
+        with self._lock:
+            if not self._n:
+                return float("nan")
+            return float(self._t[(self._n - min(self._n, self.capacity)) % self.capacity])
 
     def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(positions [n, 3], quaternions [n, 4]) at times t [s]; None unless every t is inside the window."""

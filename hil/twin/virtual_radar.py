@@ -77,7 +77,12 @@ _worker_spec: SynthesisSpec | None = None
 
 
 def _init_worker(spec: SynthesisSpec) -> None:
+    """The worker's state; one numba thread: a 2-scan step is too small to share, and the flight core and the
+    bench need the other cores (measured: 20 ms per step with the default threads, 5 ms with one)."""
     global _worker_spec
+    import numba
+
+    numba.set_num_threads(1)
     _worker_spec = spec
 
 
@@ -131,21 +136,37 @@ class VirtualRadar:
         self.pose_wait_s = float(pose_wait_s)
         self.amplitude_scale = FULL_SCALE_MARGIN * spec.surface_ref / 32767.0  # [1/m per count]
         self.counters = VirtualRadarCounters()
+        self._truth: list[tuple] = []  # (cycle, step, channel row, t_vehicle, tx xyz, rx xyz) per A-scan
         self._row = {(int(t), int(r)): k for k, (t, r) in enumerate(self.geometry.channels)}
         self._pool: ProcessPoolExecutor | None = None
         if workers:
             self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
                                              initializer=_init_worker, initargs=(spec,))
+            self._warm_up()
+
+    def _warm_up(self) -> None:
+        """One synthesis in the worker before the radar starts: its imports, the numba kernels and the scene's
+        realisation take seconds, which would otherwise put the first cycles that far behind."""
+        g = self.geometry
+        x0, x1, y0, y1 = self.spec.area
+        p = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), 1.5])
+        ch = np.array(g.steps[0], dtype=np.int16)
+        q = np.repeat(np.array([[1.0, 0.0, 0.0, 0.0]]), ch.size, axis=0)
+        t0 = time.perf_counter()
+        self._pool.submit(_synthesize, None, p + g.tx_offset_body[g.channels[ch, 0]],
+                          p + g.rx_offset_body[g.channels[ch, 1]], ch, q, 0).result()
+        logger.info("synthesis worker ready in %.1f s", time.perf_counter() - t0)
 
     def device_clock(self, speedup: float, t_vehicle_now: Callable[[], float]) -> Callable[[], float]:
         """The RadarDevice `clock` (with epoch 0) for a device created with `speedup`: radar time / speedup [s]."""
         return lambda: self.clock.radar_time(t_vehicle_now()) / speedup
 
     def _pose(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The true pose at t [s]: waits (bounded) while t is ahead of the simulation, None once forgotten."""
         t_end = time.monotonic() + self.pose_wait_s
         while True:
             pose = self.history.at(np.array([t]))
-            if pose is not None or time.monotonic() > t_end:
+            if pose is not None or time.monotonic() > t_end or not t >= self.history.oldest_t:
                 return pose
             time.sleep(0.001)
 
@@ -167,6 +188,8 @@ class VirtualRadar:
         tx = p[0] + g.tx_offset_body[g.channels[ch, 0]] @ rot.T
         rx = p[0] + g.rx_offset_body[g.channels[ch, 1]] @ rot.T
         qn = np.repeat(q, ch.size, axis=0)
+        for k in range(ch.size):
+            self._truth.append((req.cycle, req.step, int(ch[k]), t_v, *tx[k], *rx[k]))
         stream = 1 + req.cycle * len(g.steps) + req.step
         t0 = time.perf_counter()
         if self._pool is not None:
@@ -182,6 +205,14 @@ class VirtualRadar:
         if counts.shape[1] != n_s:
             raise ValueError(f"synthesised {counts.shape[1]} samples, the radar is configured for {n_s}")
         return [counts[k] for k in range(ch.size)]
+
+    def save_truth(self, path: str) -> int:
+        """The true antenna positions of every A-scan sent (npz: cycle, step, channel, t [s], tx, rx [m ENU]);
+        the bench compares its geo-referencing against them. Returns the number of rows."""
+        a = np.array(self._truth, dtype=np.float64).reshape(-1, 10)
+        np.savez_compressed(path, cycle=a[:, 0].astype(np.int64), step=a[:, 1].astype(np.int16),
+                            channel=a[:, 2].astype(np.int16), t=a[:, 3], tx_pos=a[:, 4:7], rx_pos=a[:, 7:10])
+        return int(a.shape[0])
 
     def close(self) -> None:
         """Stop the worker process."""
