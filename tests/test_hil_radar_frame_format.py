@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from hil.radar import doc_example
-from hil.radar.frame_format import (HEADER_SIZE, SYNC, Ack, AScanFrame, Configure, DeviceState, MalformedMessage,
-                                    MsgType, Nak, Reason, Start, StatusReport, StatusRequest, Stop, UnknownMessage,
-                                    crc32, encode, frame_size, pack_frame)
-from hil.radar.settings import ARRAY_3X4_CHANNELS, RadarSettings, SampleFormat, settings_for_preset
+from hil.radar.frame_format import (ASCAN, HEADER_SIZE, SYNC, VERSION, Ack, AScanFrame, Configure, DeviceState,
+                                    MalformedMessage, MsgType, Nak, Reason, Start, StatusReport, StatusRequest, Stop,
+                                    UnknownMessage, crc32, encode, frame_size, pack_frame, quantize)
+from hil.radar.settings import ARRAY_3X4_CHANNELS, RadarSettings, SampleFormat, SampleKind, settings_for_preset
 from hil.radar.stream_parser import StreamParser
 
 pytestmark = pytest.mark.timeout(60)
@@ -37,7 +37,8 @@ def test_ascan_round_trip(fmt):
     else:
         info = np.iinfo(fmt.dtype)
         samples = rng.integers(info.min, info.max, 512, endpoint=True).astype(fmt.dtype)
-    f = AScanFrame(2**40 + 5, 2**32 - 1, 5, 6, 2, 3, samples, 48.828125, -312.5)
+    f = AScanFrame(2**40 + 5, 2**32 - 1, 5, 6, 2, 3, samples, 48.828125, -312.5,
+                   sample_kind=SampleKind.RAW_MSEQUENCE, amplitude_scale=1.5e-4)
     raw = encode(f, 2**32 - 1)
     assert len(raw) == frame_size(512, fmt)
     g = decode_one(raw)
@@ -46,6 +47,10 @@ def test_ascan_round_trip(fmt):
     assert (g.sample_interval_ps, g.time_zero_ps) == (48.828125, -312.5)
     assert g.sample_format is fmt and g.samples.dtype == fmt.dtype
     np.testing.assert_array_equal(g.samples, samples)
+    assert g.sample_kind is SampleKind.RAW_MSEQUENCE and g.amplitude_scale == float(np.float32(1.5e-4))
+    phys = g.physical_samples()
+    assert phys.dtype == np.float32
+    np.testing.assert_array_equal(phys, samples.astype(np.float32) * np.float32(1.5e-4))
     g.samples[0] = 0  # a writable copy, not a view of the parser's buffer
 
 
@@ -53,7 +58,7 @@ def test_ascan_round_trip(fmt):
                                       RadarSettings(n_samples=65535, sample_format=SampleFormat.FLOAT32,
                                                     cycle_period_us=2**32 - 1, channels=((255, 0), (0, 255)),
                                                     channels_per_step=1, sample_interval_ps=1e-3,
-                                                    time_zero_ps=-1e6)])
+                                                    time_zero_ps=-1e6, sample_kind=SampleKind.RAW_MSEQUENCE)])
 def test_control_round_trip(settings):
     msgs = [Start(), Stop(), StatusRequest(), Configure(settings),
             StatusReport(17, DeviceState.STREAMING, 2**63 + 1, 9, 108, 2, 1, settings),
@@ -84,10 +89,48 @@ def test_malformed_bodies_are_reported_not_raised():
     assert isinstance(m, MalformedMessage) and "multiple" in m.error
 
 
+def test_ascan_fields_out_of_range_are_malformed_and_refused():
+    good = encode(AScanFrame(0, 0, 0, 1, 0, 0, np.zeros(4, "<i2")), 0)
+    body = bytes(good[HEADER_SIZE:-4])
+    for offset, value, what in [(19, b"\x02", "kind"), (40, struct.pack("<f", 0.0), "amplitude_scale"),
+                                (40, struct.pack("<f", float("nan")), "amplitude_scale"),
+                                (40, struct.pack("<f", -1.0), "amplitude_scale"),
+                                (24, struct.pack("<d", 0.0), "sample_interval"), (12, b"\x01\x00", "step"),
+                                (14, b"\x00\x00", "step")]:
+        bad = body[:offset] + value + body[offset + len(value):]
+        m = decode_one(pack_frame(MsgType.ASCAN, 0, bad))
+        assert isinstance(m, MalformedMessage) and what in m.error, (offset, m)
+    for kw in [dict(amplitude_scale=0.0), dict(amplitude_scale=float("inf")), dict(amplitude_scale=1e39),
+               dict(step=1), dict(sample_interval_ps=-1.0), dict(time_zero_ps=float("nan"))]:
+        with pytest.raises(ValueError):
+            encode(replace(AScanFrame(0, 0, 0, 1, 0, 0, np.zeros(4, "<i2")), **kw), 0)
+    with pytest.raises(ValueError):
+        encode(AScanFrame(0, 0, 0, 1, 0, 0, np.zeros(4, "<i2"), sample_kind=7), 0)
+    assert ASCAN.size == 48
+
+
+def test_quantize_uses_the_full_range_and_restores_values():
+    x = np.array([0.0, 0.5, -1.25, 1e-3])
+    q, scale = quantize(x, SampleFormat.INT16)
+    assert q.dtype == np.dtype("<i2") and int(np.abs(q).max()) == 32767 and scale == float(np.float32(scale))
+    assert scale * 32767 >= 1.25
+    f = decode_one(encode(AScanFrame(0, 0, 0, 1, 0, 0, q, amplitude_scale=scale), 0))
+    np.testing.assert_allclose(f.physical_samples(), x, atol=scale / 2 + 1e-7)
+    q32, s32 = quantize(x, SampleFormat.INT32)
+    assert int(np.abs(q32).max()) >= (2**31 - 1) * (1 - 2.0**-23) and s32 < scale / 60_000  # float32 scale
+    qf, sf = quantize(x, SampleFormat.FLOAT32)
+    assert sf == 1.0 and qf.dtype == np.dtype("<f4")
+    assert quantize(np.zeros(3))[1] == 1.0 and not quantize(np.zeros(3))[0].any()
+    with pytest.raises(ValueError):
+        quantize(np.array([np.nan]))
+    with pytest.raises(ValueError):
+        quantize(np.array([1e300]), SampleFormat.FLOAT32)
+
+
 def test_crc_is_zlib_ieee_little_endian():
     assert crc32(b"123456789") == 0xCBF43926  # the CRC-32/ISO-HDLC check value
     raw = encode(Start(), 5)
-    assert raw[:4] == SYNC and raw[4] == 1 and raw[5] == MsgType.START
+    assert raw[:4] == SYNC and raw[4] == VERSION == 2 and raw[5] == MsgType.START
     assert struct.unpack_from("<I", raw, 16)[0] == zlib.crc32(raw[:16])
     assert raw[-4:] == zlib.crc32(raw[:-4]).to_bytes(4, "little")
 
@@ -128,3 +171,5 @@ def test_protocol_md_example_is_the_encoder_output():
     assert frames[1] == encode(doc_example.EXAMPLE_ACK, doc_example.EXAMPLE_ACK_SEQ)
     f = decode_one(frames[0])
     np.testing.assert_array_equal(f.samples, [0, 100, -100, 32767, -32768, 1, 2, 3])
+    assert f.sample_kind is SampleKind.IMPULSE_RESPONSE and f.amplitude_scale == 2.0 ** -15
+    np.testing.assert_array_equal(f.physical_samples(), np.array([0, 100, -100, 32767, -32768, 1, 2, 3]) / 32768)

@@ -16,12 +16,12 @@ def test_array_rates():
     s = settings_for_preset("array-3x4")
     b = link_budget(s)
     assert b.baud == DEFAULT_BAUD == 921_600
-    assert b.frame_bytes == frame_size(512) == 1024 + 64
+    assert b.frame_bytes == frame_size(512) == 1024 + 72  # 24 framing + 48 A-scan header
     # 12 x 512 x 2 B every 0.28 s at 10 bit per byte: 438.9 kbit/s of samples (the "about 440 kbit/s")
     assert b.payload_bit_rate == pytest.approx(12 * 512 * 2 * 10 / 0.28)
     assert 435e3 < b.payload_bit_rate < 445e3
-    assert b.line_bit_rate == pytest.approx(12 * 1088 * 10 / 0.28)
-    assert b.utilisation == pytest.approx(0.506, abs=1e-3)
+    assert b.line_bit_rate == pytest.approx(12 * 1096 * 10 / 0.28)
+    assert b.utilisation == pytest.approx(0.510, abs=1e-3)
     assert check_link_budget(s, 921_600) == b
     assert recommended_baud(s) == 921_600
 
@@ -42,7 +42,7 @@ def test_margin_is_enforced():
 
 
 def test_single_and_heavier_configurations():
-    single = settings_for_preset("single-1x2")  # 2 channels every 25 ms: 870 kbit/s, 94 % of 921,600
+    single = settings_for_preset("single-1x2")  # 2 channels every 25 ms: 877 kbit/s, 95 % of 921,600
     with pytest.raises(LinkBudgetError):
         check_link_budget(single)
     assert recommended_baud(single) == 1_500_000

@@ -16,7 +16,7 @@ from hil.radar.device import RadarDevice, ramp_pattern, StepRequest
 from hil.radar.frame_format import AScanFrame, DeviceState, MsgType, Nak, Reason, Start, encode, pack_frame
 from hil.radar.link_budget import LinkBudgetError
 from hil.radar.serial_link import SerialLink
-from hil.radar.settings import RadarSettings, SampleFormat, settings_for_preset
+from hil.radar.settings import RadarSettings, SampleFormat, SampleKind, settings_for_preset
 
 pytestmark = pytest.mark.timeout(60)
 ARRAY = settings_for_preset("array-3x4")
@@ -188,6 +188,46 @@ def test_pty_carries_the_array_cadence(pty_pair):
         assert f.samples.dtype == np.dtype("<i2") and f.steps_per_cycle == 6 and f.sample_interval_ps == 50.0
     pc = c.link.parser.counters
     assert (pc.crc_errors, pc.seq_gaps, pc.bytes_discarded, pc.truncated) == (0, 0, 0, 0)
+
+
+def test_physical_source_is_block_scaled_and_the_kind_carried(pty_pair):
+    """A source of physical float values on an int16 link: each A-scan gets its own scale; kind as configured."""
+    settings = replace(ARRAY, n_samples=128, sample_kind=SampleKind.RAW_MSEQUENCE)
+
+    def physical(req: StepRequest) -> list[np.ndarray]:  # amplitudes that differ by 10^4 between steps
+        t = np.arange(req.settings.n_samples)
+        return [np.sin(0.1 * t + rx) * 10.0 ** (req.step - 3) for _tx, rx in req.channels]
+
+    b = make_bench(pty_pair, source=physical, speedup=8.0, max_lag_cycles=5.0)
+    c = b.client
+    c.configure(settings)
+    assert c.status().settings.sample_kind is SampleKind.RAW_MSEQUENCE
+    c.start()
+    got = list(c.frames(max_frames=12, idle_timeout=2.0))
+    c.stop()
+    assert len(got) == 12
+    scales = set()
+    for f in got:
+        req = StepRequest(f.cycle, f.step, f.timestamp_us, settings.step_channels(f.step), settings)
+        ref = physical(req)[[rx for _tx, rx in req.channels].index(f.rx)]
+        assert f.sample_kind is SampleKind.RAW_MSEQUENCE and f.samples.dtype == np.dtype("<i2")
+        assert int(np.abs(f.samples).max()) >= 32766  # the full int16 range, whatever the amplitude
+        tol = 0.5 * f.amplitude_scale + 1e-6 * 10.0 ** (f.step - 3)  # half a step, plus float32 rounding
+        np.testing.assert_allclose(f.physical_samples(), ref, rtol=0, atol=tol)
+        scales.add(f.amplitude_scale)
+    assert len(scales) >= 6  # a scale per A-scan, not one per configuration
+
+
+def test_device_calibration_scale_on_wire_format_samples(pty_pair):
+    b = make_bench(pty_pair, amplitude_scale=2.5e-5, speedup=8.0)
+    c = b.client
+    c.configure(replace(ARRAY, n_samples=64))
+    c.start()
+    got = list(c.frames(max_frames=4, idle_timeout=2.0))
+    c.stop()
+    assert len(got) == 4
+    assert all(f.amplitude_scale == float(np.float32(2.5e-5)) and f.sample_kind is SampleKind.IMPULSE_RESPONSE
+               for f in got)
 
 
 def test_garbage_on_the_line_costs_no_frame(pty_pair):

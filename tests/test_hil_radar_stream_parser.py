@@ -157,11 +157,11 @@ def test_sequence_gap_over_the_u32_wrap_in_a_stream():
 
 def test_oversize_and_unknown_version_and_unknown_type():
     big = pack_frame(MsgType.ASCAN, 0, b"\x00" * 5000)
-    v2 = pack_frame(MsgType.START, 1, b"", version=2)
+    v1 = pack_frame(MsgType.START, 1, b"", version=1)  # the superseded version: skipped whole
     unk = pack_frame(0x55, 2, b"abc")
     fr = frames(3, first_seq=3)
     p = StreamParser(max_body=4096)
-    msgs = p.feed(big + fr[0] + v2 + fr[1] + unk + fr[2])
+    msgs = p.feed(big + fr[0] + v1 + fr[1] + unk + fr[2])
     assert [m.seq for m in msgs] == [3, 4, 2, 5]  # the unknown type is delivered as UnknownMessage (seq 2)
     c = p.counters
     assert (c.oversize, c.unknown_version, c.unknown_type, c.frames_ok) == (1, 1, 1, 3)

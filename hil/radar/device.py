@@ -7,6 +7,11 @@ frame each, with the samples `source(StepRequest)` returns. A device that falls 
 behind (the link cannot keep up) skips the late steps and counts their frames as dropped, and a frame whose
 write times out (the host stopped reading) is dropped too; with an infinite `speedup` it free-runs as fast as
 the link takes frames.
+
+Amplitude scale: a source that returns samples already in the wire format sends them with the device's
+`amplitude_scale` (its calibration, default 1); a source that returns floating-point physical values for an
+integer wire format gets them quantized per A-scan (`frame_format.quantize`: full range, scale in the frame),
+as a vendor bridge with block scaling would. Every frame carries the configured sample kind.
 """
 
 from __future__ import annotations
@@ -22,10 +27,10 @@ import numpy as np
 
 from hil.radar.frame_format import (SEQ_MODULUS, Ack, AScanFrame, Configure, DeviceState, MalformedMessage,
                                     Message, MsgType, Nak, Reason, Start, StatusReport, StatusRequest, Stop,
-                                    UnknownMessage)
+                                    UnknownMessage, as_float32, quantize)
 from hil.radar.link_budget import LinkBudgetError, check_link_budget
 from hil.radar.serial_link import LinkWriteTimeout, SerialLink
-from hil.radar.settings import RadarSettings
+from hil.radar.settings import RadarSettings, SampleFormat
 
 logger = logging.getLogger(__name__)
 
@@ -41,7 +46,8 @@ class StepRequest:
     settings: RadarSettings
 
 
-FrameSource = Callable[[StepRequest], Sequence[np.ndarray]]  # one [n_samples] array per channel of the step
+# one [n_samples] array per channel of the step: wire-format samples, or floating-point physical values
+FrameSource = Callable[[StepRequest], Sequence[np.ndarray]]
 
 
 def ramp_pattern(req: StepRequest, tx: int, rx: int) -> np.ndarray:
@@ -74,9 +80,11 @@ class RadarDevice:
     def __init__(self, link: SerialLink, source: FrameSource = ramp_source,
                  settings: RadarSettings | None = None, *, speedup: float = 1.0, max_lag_cycles: float = 1.0,
                  clock: Callable[[], float] = time.monotonic, check_baud: bool = True,
-                 accept: Callable[[RadarSettings], Reason] | None = None) -> None:
+                 accept: Callable[[RadarSettings], Reason] | None = None, amplitude_scale: float = 1.0) -> None:
         if not speedup > 0:
             raise ValueError(f"speedup {speedup} must be > 0")
+        if not (math.isfinite(as_float32(amplitude_scale)) and as_float32(amplitude_scale) > 0):
+            raise ValueError(f"amplitude_scale {amplitude_scale} must be a finite float32 > 0")
         self.link = link
         self.source = source
         self.settings = settings or RadarSettings()
@@ -85,6 +93,7 @@ class RadarDevice:
         self.clock = clock
         self.check_baud = check_baud
         self.accept = accept  # what this radar can do: Reason.OK, or why not (BAD_PARAMETER, UNSUPPORTED_FORMAT)
+        self.amplitude_scale = as_float32(amplitude_scale)  # physical value of one wire-format sample unit
         self.state = DeviceState.IDLE
         self.counters = DeviceCounters()
         self._wall0 = clock()
@@ -157,8 +166,9 @@ class RadarDevice:
                 self._nak(msg.seq, MsgType.CONFIGURE, reason)
                 return
         self.settings = msg.settings
-        logger.info("configured: %d channels x %d %s, cycle %d us", len(msg.settings.channels),
-                    msg.settings.n_samples, msg.settings.sample_format.name, msg.settings.cycle_period_us)
+        logger.info("configured: %d channels x %d %s %s, cycle %d us", len(msg.settings.channels),
+                    msg.settings.n_samples, msg.settings.sample_format.name, msg.settings.sample_kind.name,
+                    msg.settings.cycle_period_us)
         self._ack(msg, MsgType.CONFIGURE)
 
     def _ack(self, msg: Message, msg_type: MsgType) -> None:
@@ -213,9 +223,12 @@ class RadarDevice:
                 samples = np.asarray(samples)
                 if samples.shape != (s.n_samples,):
                     raise ValueError(f"frame source returned shape {samples.shape}, expected ({s.n_samples},)")
-                frame = AScanFrame(ts, self._cycle, self._step, s.n_steps, tx, rx,
-                                   samples.astype(s.sample_format.dtype, copy=False), s.sample_interval_ps,
-                                   s.time_zero_ps)
+                if samples.dtype.kind == "f" and s.sample_format != SampleFormat.FLOAT32:
+                    wire, scale = quantize(samples, s.sample_format)  # physical values: block-scaled per A-scan
+                else:
+                    wire, scale = samples.astype(s.sample_format.dtype, copy=False), self.amplitude_scale
+                frame = AScanFrame(ts, self._cycle, self._step, s.n_steps, tx, rx, wire, s.sample_interval_ps,
+                                   s.time_zero_ps, sample_kind=s.sample_kind, amplitude_scale=scale)
                 try:
                     self.link.send(frame)
                     self.counters.frames_sent += 1

@@ -11,16 +11,18 @@ import sys
 
 import numpy as np
 
-from hil.radar.frame_format import (ASCAN, HEADER_SIZE, Ack, AScanFrame, MsgType, crc32, encode)
+from hil.radar.frame_format import (ASCAN, HEADER_SIZE, VERSION, Ack, AScanFrame, MsgType, crc32, encode)
+from hil.radar.settings import SampleKind
 
 BEGIN, END = "<!-- example:begin -->", "<!-- example:end -->"
 
 
 def example_ascan() -> AScanFrame:
-    """The example A-scan: TX2-RX3 (tx 1, rx 2), step 1 of 6, cycle 42, 8 int16 samples, 50 ps, t0 -200 ps."""
+    """The example A-scan: TX2-RX3, step 1 of 6, cycle 42, 8 int16 impulse-response samples x 2^-15, 50 ps."""
     samples = np.array([0, 100, -100, 32767, -32768, 1, 2, 3], dtype="<i2")
     return AScanFrame(timestamp_us=12_345_678, cycle=42, step=1, steps_per_cycle=6, tx=1, rx=2,
-                      samples=samples, sample_interval_ps=50.0, time_zero_ps=-200.0)
+                      samples=samples, sample_interval_ps=50.0, time_zero_ps=-200.0,
+                      sample_kind=SampleKind.IMPULSE_RESPONSE, amplitude_scale=2.0 ** -15)
 
 
 EXAMPLE_ASCAN_SEQ = 7
@@ -44,11 +46,12 @@ def ascan_field_table(frame: bytes) -> str:
     b = HEADER_SIZE
     n = f.samples.size
     body_len = ASCAN.size + 2 * n
+    s = ASCAN.size
     rows = [
         "| offset | bytes | field | value | bytes on the wire |",
         "| ---: | ---: | --- | --- | --- |",
         _row(0, 4, "sync", "A5 5A 47 52", frame),
-        _row(4, 1, "version", "1", frame),
+        _row(4, 1, "version", str(VERSION), frame),
         _row(5, 1, "type", "0x01 ASCAN", frame),
         _row(6, 2, "reserved", "0", frame),
         _row(8, 4, "seq", str(EXAMPLE_ASCAN_SEQ), frame),
@@ -62,11 +65,13 @@ def ascan_field_table(frame: bytes) -> str:
         _row(b + 16, 1, "tx", f"{f.tx} (TX{f.tx + 1})", frame),
         _row(b + 17, 1, "rx", f"{f.rx} (RX{f.rx + 1})", frame),
         _row(b + 18, 1, "sample_format", "1 int16", frame),
-        _row(b + 19, 1, "reserved", "0", frame),
+        _row(b + 19, 1, "sample_kind", f"{int(f.sample_kind)} impulse response", frame),
         _row(b + 20, 4, "n_samples", str(n), frame),
         _row(b + 24, 8, "sample_interval_ps", f"{f.sample_interval_ps}", frame),
         _row(b + 32, 8, "time_zero_ps", f"{f.time_zero_ps}", frame),
-        _row(b + 40, 2 * n, "samples", ", ".join(str(int(v)) for v in f.samples), frame),
+        _row(b + 40, 4, "amplitude_scale", f"{f.amplitude_scale!r} = 2^-15", frame),
+        _row(b + 44, 4, "reserved", "0", frame),
+        _row(b + s, 2 * n, "samples", ", ".join(str(int(v)) for v in f.samples), frame),
         _row(b + body_len, 4, "crc", f"0x{crc32(frame[:b + body_len]):08x} = CRC-32 of bytes 0..{b + body_len - 1}",
              frame),
     ]
@@ -77,11 +82,14 @@ def example_markdown() -> str:
     """The example section of hil/PROTOCOL.md (between the markers, markers excluded)."""
     ascan = encode(example_ascan(), EXAMPLE_ASCAN_SEQ)
     ack = encode(EXAMPLE_ACK, EXAMPLE_ACK_SEQ)
+    phys = ", ".join(f"{v:g}" for v in example_ascan().physical_samples())
     return "\n".join([
-        f"A-scan of TX2-RX3 (tx 1, rx 2), step 1 of 6 of cycle 42, radar time 12,345,678 us, 8 int16 samples, "
-        f"sequence number {EXAMPLE_ASCAN_SEQ}: {len(ascan)} bytes.",
+        f"A-scan of TX2-RX3 (tx 1, rx 2), step 1 of 6 of cycle 42, radar time 12,345,678 us, 8 int16 samples of "
+        f"the impulse response with amplitude scale 2^-15, sequence number {EXAMPLE_ASCAN_SEQ}: {len(ascan)} bytes.",
         "",
         ascan_field_table(ascan),
+        "",
+        f"Physical samples (sample x amplitude_scale, `physical_samples()`): {phys}.",
         "",
         "The whole frame:",
         "",

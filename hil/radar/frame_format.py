@@ -1,14 +1,17 @@
-"""Byte layout of the radar serial protocol, version 1 (hil/PROTOCOL.md): message types, encoder, body decoder.
+"""Byte layout of the radar serial protocol, version 2 (hil/PROTOCOL.md): message types, encoder, body decoder.
 
 Every frame: 20-byte common header (sync word, version, type, sequence number, body length, header CRC-32),
 the body, then a CRC-32 of everything before it. All integers and floats little-endian; CRC-32 is zlib's
 (IEEE 802.3, reflected polynomial 0xEDB88320, init and final xor 0xFFFFFFFF) and is sent little-endian.
 `encode(msg, seq)` makes a frame; `decode_body(type, seq, body)` turns a checked body back into a message
-(the stream parser finds, checks and splits frames).
+(the stream parser finds, checks and splits frames). Version 2 added each A-scan's sample kind and amplitude
+scale (physical value = sample x scale, `AScanFrame.physical_samples()`) and the requested sample kind in the
+settings block; `quantize` turns physical values into integer samples and the scale that restores them.
 """
 
 from __future__ import annotations
 
+import math
 import struct
 import zlib
 from dataclasses import dataclass
@@ -17,10 +20,10 @@ from typing import Union
 
 import numpy as np
 
-from hil.radar.settings import RadarSettings, SampleFormat
+from hil.radar.settings import RadarSettings, SampleFormat, SampleKind
 
 SYNC = b"\xA5\x5AGR"  # sync word: A5 5A 47 52
-VERSION = 1
+VERSION = 2  # 1: no sample kind or amplitude scale (superseded, frames of it are skipped as another version)
 SEQ_MODULUS = 1 << 32  # sequence numbers are u32 and wrap 0xFFFFFFFF -> 0
 NO_REQUEST = 0xFFFF_FFFF  # request_seq of an unsolicited STATUS_REPORT
 
@@ -31,12 +34,13 @@ HEADER_SIZE = HEADER.size + HEADER_CRC.size  # 20
 TRAILER_SIZE = 4  # frame CRC-32 over bytes 0 .. HEADER_SIZE + body_len - 1
 OVERHEAD = HEADER_SIZE + TRAILER_SIZE  # bytes per frame besides the body
 
-# A-scan body: timestamp_us u64, cycle u32, step u16, steps_per_cycle u16, tx u8, rx u8, format u8, reserved u8,
-# n_samples u32, sample_interval_ps f64, time_zero_ps f64, then n_samples samples
-ASCAN = struct.Struct("<QIHHBBBBIdd")
+# A-scan body: timestamp_us u64, cycle u32, step u16, steps_per_cycle u16, tx u8, rx u8, format u8, kind u8,
+# n_samples u32, sample_interval_ps f64, time_zero_ps f64, amplitude_scale f32, reserved u32, then the samples
+ASCAN = struct.Struct("<QIHHBBBBIddfI")
 # settings block: n_samples u32, cycle_period_us u32, sample_interval_ps f64, time_zero_ps f64, format u8,
-# channels_per_step u8, n_channels u16, then n_channels x (tx u8, rx u8)
-SETTINGS = struct.Struct("<IIddBBH")
+# channels_per_step u8, n_channels u16, kind u8, reserved u8, reserved u16, then n_channels x (tx u8, rx u8)
+SETTINGS = struct.Struct("<IIddBBHBBH")
+MAX_SAMPLES = 65_535  # samples per A-scan [-]
 # status report head: request_seq u32, state u8, reserved u8, reserved u16, radar_time_us u64,
 # cycles u32, frames_sent u32, frames_dropped u32, rx_errors u32, then the settings block
 STATUS = struct.Struct("<IBBHQIIII")
@@ -66,7 +70,7 @@ class Reason(IntEnum):
     BAD_PARAMETER = 3  # a setting out of range or not supported by this radar
     BUSY = 4  # CONFIGURE while streaming
     LINK_TOO_SLOW = 5  # the configured frame rate does not fit the serial link
-    UNSUPPORTED_FORMAT = 6  # sample format not offered by this radar
+    UNSUPPORTED_FORMAT = 6  # sample format or sample kind not offered by this radar
     INTERNAL = 7  # device fault
 
 
@@ -84,7 +88,7 @@ class ProtocolError(ValueError):
 
 @dataclass(eq=False)
 class AScanFrame:
-    """One A-scan of channel (tx, rx) recorded in `step` of switching cycle `cycle` at radar time [us]."""
+    """One A-scan of channel (tx, rx), `step` of cycle `cycle` at radar time [us]; wire-format `samples`."""
 
     timestamp_us: int  # trigger time of the step on the radar's free-running clock [us]
     cycle: int  # switching-cycle counter (u32, wraps)
@@ -96,11 +100,18 @@ class AScanFrame:
     sample_interval_ps: float = 50.0  # [ps]
     time_zero_ps: float = 0.0  # time of sample 0 after the trigger [ps]
     seq: int = 0
+    sample_kind: SampleKind = SampleKind.IMPULSE_RESPONSE  # impulse response or raw M-sequence samples
+    amplitude_scale: float = 1.0  # physical amplitude of one sample unit (sent as float32, finite, > 0) [unit/-]
 
     @property
     def sample_format(self) -> SampleFormat:
         """Wire format of `samples` (from its dtype)."""
         return _format_of(self.samples.dtype)
+
+    def physical_samples(self) -> np.ndarray:
+        """The samples in physical units, samples x amplitude_scale, as a new float32 array (inf beyond it) [unit]."""
+        with np.errstate(over="ignore", invalid="ignore"):  # inf / NaN samples stay inf / NaN
+            return np.asarray(self.samples).astype(np.float32) * np.float32(self.amplitude_scale)
 
 
 @dataclass(frozen=True)
@@ -198,6 +209,59 @@ def _format_of(dtype: np.dtype) -> SampleFormat:
     raise ValueError(f"samples of dtype {kind} have no wire format (int16, int32 or float32)")
 
 
+def _ascan_problem(step: int, steps_per_cycle: int, n_samples: int, sample_interval_ps: float,
+                   time_zero_ps: float, amplitude_scale: float) -> str | None:
+    """What makes these A-scan fields unsendable (hil/PROTOCOL.md ranges), or None."""
+    if not 1 <= n_samples <= MAX_SAMPLES:
+        return f"n_samples {n_samples} not in [1, {MAX_SAMPLES}]"
+    if not 0 <= step < steps_per_cycle:
+        return f"step {step} not in [0, steps_per_cycle {steps_per_cycle})"
+    if not (math.isfinite(sample_interval_ps) and sample_interval_ps > 0):
+        return f"sample_interval_ps {sample_interval_ps} must be finite and > 0"
+    if not math.isfinite(time_zero_ps):
+        return f"time_zero_ps {time_zero_ps} must be finite"
+    if not (math.isfinite(amplitude_scale) and amplitude_scale > 0):
+        return f"amplitude_scale {amplitude_scale} must be finite and > 0"
+    return None
+
+
+def as_float32(x: float) -> float:
+    """`x` rounded to the nearest float32 (what an f32 field carries); inf beyond its range [same unit]."""
+    with np.errstate(over="ignore"):
+        return float(np.float32(x))
+
+
+def quantize(values: np.ndarray, sample_format: SampleFormat = SampleFormat.INT16) -> tuple[np.ndarray, float]:
+    """Samples in `sample_format` and the amplitude scale that maps them back to `values` [unit, unit/-].
+
+    Integer formats use the full range symmetrically: scale = max |values| / (2^(bits - 1) - 1), rounded up to a
+    float32, samples = round(values / scale), so |physical - values| <= scale / 2 (plus float32 rounding);
+    all-zero values get scale 1. FLOAT32 keeps the values (rounded to float32) with scale 1.
+    """
+    fmt = SampleFormat(sample_format)
+    x = np.asarray(values, dtype=np.float64)
+    if not np.all(np.isfinite(x)):
+        raise ValueError("cannot quantize non-finite values")
+    if fmt is SampleFormat.FLOAT32:
+        with np.errstate(over="ignore"):
+            out = x.astype(fmt.dtype)
+        if not np.all(np.isfinite(out)):
+            raise ValueError("values beyond the float32 range")
+        return out, 1.0
+    full = float(np.iinfo(fmt.dtype).max)
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    if peak == 0.0:
+        return np.zeros(x.shape, fmt.dtype), 1.0
+    scale32 = np.float32(as_float32(peak / full))
+    if float(scale32) * full < peak:  # rounded down: one float32 step up, so no sample needs clipping
+        scale32 = np.nextafter(scale32, np.float32(np.inf))
+    scale = float(scale32)
+    if not (math.isfinite(scale) and scale > 0):
+        raise ValueError(f"peak {peak:g} needs an amplitude scale beyond the float32 range")
+    q = np.clip(np.rint(x / scale), -full, full)
+    return q.astype(fmt.dtype), scale
+
+
 def crc32(data: bytes | bytearray | memoryview) -> int:
     """CRC-32 (zlib, IEEE 802.3) of `data` as an unsigned 32-bit integer."""
     return zlib.crc32(data) & 0xFFFF_FFFF
@@ -210,14 +274,14 @@ def frame_size(n_samples: int, sample_format: SampleFormat = SampleFormat.INT16)
 
 def _settings_bytes(s: RadarSettings) -> bytes:
     head = SETTINGS.pack(s.n_samples, s.cycle_period_us, float(s.sample_interval_ps), float(s.time_zero_ps),
-                         int(s.sample_format), s.channels_per_step, len(s.channels))
+                         int(s.sample_format), s.channels_per_step, len(s.channels), int(s.sample_kind), 0, 0)
     return head + bytes(v for ch in s.channels for v in ch)
 
 
 def _settings_from(body: bytes | memoryview, off: int) -> tuple[RadarSettings, int]:
     if len(body) - off < SETTINGS.size:
         raise ProtocolError(f"settings block: {len(body) - off} bytes, expected >= {SETTINGS.size}")
-    n, period, dt, t0, fmt, per_step, n_ch = SETTINGS.unpack_from(body, off)
+    n, period, dt, t0, fmt, per_step, n_ch, kind, _r1, _r2 = SETTINGS.unpack_from(body, off)
     off += SETTINGS.size
     if len(body) - off != 2 * n_ch:
         raise ProtocolError(f"settings block: {len(body) - off} channel bytes for {n_ch} channels")
@@ -225,11 +289,15 @@ def _settings_from(body: bytes | memoryview, off: int) -> tuple[RadarSettings, i
         fmt = SampleFormat(fmt)
     except ValueError:
         raise ProtocolError(f"unknown sample format {fmt}") from None
+    try:
+        kind = SampleKind(kind)
+    except ValueError:
+        raise ProtocolError(f"unknown sample kind {kind}") from None
     raw = bytes(body[off:off + 2 * n_ch])
     channels = tuple((raw[2 * i], raw[2 * i + 1]) for i in range(n_ch))
     try:
         s = RadarSettings(n_samples=n, sample_format=fmt, cycle_period_us=period, channels=channels,
-                          channels_per_step=per_step, sample_interval_ps=dt, time_zero_ps=t0)
+                          channels_per_step=per_step, sample_interval_ps=dt, time_zero_ps=t0, sample_kind=kind)
     except ValueError as e:
         raise ProtocolError(str(e)) from None
     return s, off + 2 * n_ch
@@ -240,11 +308,16 @@ def encode_body(msg: Message) -> tuple[int, bytes]:
     if isinstance(msg, AScanFrame):
         samples = np.ascontiguousarray(msg.samples)
         fmt = _format_of(samples.dtype)
-        if samples.ndim != 1 or not 1 <= samples.size <= 65_535:
-            raise ValueError(f"A-scan samples must be 1-D with 1..65535 samples, got shape {samples.shape}")
+        if samples.ndim != 1 or not 1 <= samples.size <= MAX_SAMPLES:
+            raise ValueError(f"A-scan samples must be 1-D with 1..{MAX_SAMPLES} samples, got shape {samples.shape}")
+        kind = SampleKind(msg.sample_kind)
+        scale = as_float32(msg.amplitude_scale)
+        dt, t0 = float(msg.sample_interval_ps), float(msg.time_zero_ps)
+        problem = _ascan_problem(msg.step, msg.steps_per_cycle, samples.size, dt, t0, scale)
+        if problem:
+            raise ValueError(f"A-scan not sendable: {problem}")
         head = ASCAN.pack(msg.timestamp_us, msg.cycle % SEQ_MODULUS, msg.step, msg.steps_per_cycle, msg.tx,
-                          msg.rx, int(fmt), 0, samples.size, float(msg.sample_interval_ps),
-                          float(msg.time_zero_ps))
+                          msg.rx, int(fmt), int(kind), samples.size, dt, t0, scale, 0)
         return MsgType.ASCAN, head + samples.astype(fmt.dtype, copy=False).tobytes()
     if isinstance(msg, Start):
         return MsgType.START, b""
@@ -302,19 +375,26 @@ def _expect_len(body, n: int, what: str) -> None:
 
 _ASCAN_TYPE = int(MsgType.ASCAN)
 _WIRE_DTYPES = {int(f): f.dtype for f in SampleFormat}
+_KINDS = {int(k): k for k in SampleKind}
 
 
 def _decode(msg_type: int, seq: int, body) -> Message:
     if msg_type == _ASCAN_TYPE:  # the hot path: plain ints and a dict, no enum construction
         if len(body) < ASCAN.size:
             raise ProtocolError(f"ASCAN: body of {len(body)} bytes, expected >= {ASCAN.size}")
-        ts, cycle, step, n_steps, tx, rx, fmt, _res, n, dt, t0 = ASCAN.unpack_from(body, 0)
+        ts, cycle, step, n_steps, tx, rx, fmt, kind, n, dt, t0, scale, _res = ASCAN.unpack_from(body, 0)
         dtype = _WIRE_DTYPES.get(fmt)
         if dtype is None:
             raise ProtocolError(f"ASCAN: unknown sample format {fmt}")
+        sample_kind = _KINDS.get(kind)
+        if sample_kind is None:
+            raise ProtocolError(f"ASCAN: unknown sample kind {kind}")
         _expect_len(body, ASCAN.size + n * dtype.itemsize, f"ASCAN of {n} {SampleFormat(fmt).name} samples")
+        problem = _ascan_problem(step, n_steps, n, dt, t0, scale)
+        if problem:
+            raise ProtocolError(f"ASCAN: {problem}")
         samples = np.frombuffer(body, dtype=dtype, count=n, offset=ASCAN.size)
-        return AScanFrame(ts, cycle, step, n_steps, tx, rx, samples, dt, t0, seq)
+        return AScanFrame(ts, cycle, step, n_steps, tx, rx, samples, dt, t0, seq, sample_kind, scale)
     if msg_type in (MsgType.START, MsgType.STOP, MsgType.STATUS_REQUEST):
         _expect_len(body, 0, MsgType(msg_type).name)
         return {MsgType.START: Start, MsgType.STOP: Stop, MsgType.STATUS_REQUEST: StatusRequest}[msg_type](seq)

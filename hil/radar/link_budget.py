@@ -1,7 +1,7 @@
 """Serial link budget: bits per second the A-scan stream needs at 8N1 (10 line bits per byte) vs the baud rate.
 
-The 3 x 4 array (12 channels x 512 int16 every 280 ms) needs 438.9 kbit/s for the samples alone and 466.3 kbit/s
-with the 64 bytes of framing per A-scan: 51 % of the default 921,600 baud. `check_link_budget` refuses a
+The 3 x 4 array (12 channels x 512 int16 every 280 ms) needs 438.9 kbit/s for the samples alone and 469.7 kbit/s
+with the 72 bytes of framing per A-scan: 51 % of the default 921,600 baud. `check_link_budget` refuses a
 configuration that would use more than `max_utilisation` (default 0.8) of the line, leaving room for control
 replies, status reports and a sender that is not perfectly paced.
 """

@@ -1,5 +1,6 @@
 """What the radar is asked to acquire: samples, sample format, switching cycle and channel order (hil/PROTOCOL.md).
 
+`SampleFormat` says how samples are encoded, `SampleKind` what they are (impulse response or raw M-sequence).
 `RadarSettings` is the content of a CONFIGURE message and of the settings block of a STATUS_REPORT.
 `settings_for_preset` builds it from the array presets of `gprsar.radar.array_presets` (channel order = the
 switching sequence, two channels per step for the radar module's two receive ports) and `gprsar.radar.RadarConfig`
@@ -38,6 +39,13 @@ class SampleFormat(IntEnum):
 _DTYPES = {1: np.dtype("<i2"), 2: np.dtype("<i4"), 3: np.dtype("<f4")}
 
 
+class SampleKind(IntEnum):
+    """What an A-scan's samples are: the impulse response after early preprocessing, or raw receiver samples."""
+
+    IMPULSE_RESPONSE = 0  # correlated with the M-sequence (what the processing chain images)
+    RAW_MSEQUENCE = 1  # raw M-sequence receiver samples, before correlation (early preprocessing on the bench)
+
+
 @dataclass(frozen=True)
 class RadarSettings:
     """Acquisition settings: `channels` in acquisition order, `channels_per_step` of them recorded per step.
@@ -53,9 +61,11 @@ class RadarSettings:
     channels_per_step: int = 2  # channels recorded together in one step (the module's receive ports) [-]
     sample_interval_ps: float = 50.0  # time between samples [ps]
     time_zero_ps: float = 0.0  # time of sample 0 after the trigger [ps]
+    sample_kind: SampleKind = SampleKind.IMPULSE_RESPONSE  # what the A-scans carry
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sample_format", SampleFormat(self.sample_format))
+        object.__setattr__(self, "sample_kind", SampleKind(self.sample_kind))
         object.__setattr__(self, "channels", tuple((int(t), int(r)) for t, r in self.channels))
         self.validate()
 
@@ -115,7 +125,8 @@ ARRAY_3X4_CHANNELS = _channels_of("array-3x4")
 
 
 def settings_for_preset(name: str = "array-3x4", radar: RadarConfig | None = None,
-                        sample_format: SampleFormat = SampleFormat.INT16) -> RadarSettings:
+                        sample_format: SampleFormat = SampleFormat.INT16,
+                        sample_kind: SampleKind = SampleKind.IMPULSE_RESPONSE) -> RadarSettings:
     """Settings of array preset `name` with the samples, interval [ps] and time zero [ps] of `radar`."""
     geo = array_preset(name)
     radar = radar or RadarConfig()
@@ -125,4 +136,5 @@ def settings_for_preset(name: str = "array-3x4", radar: RadarConfig | None = Non
     return RadarSettings(
         n_samples=radar.n_samples, sample_format=sample_format,
         cycle_period_us=int(round(geo.cycle_duration * 1e6)), channels=_channels_of(name),
-        channels_per_step=per_step.pop(), sample_interval_ps=radar.dt * 1e12, time_zero_ps=radar.t0 * 1e12)
+        channels_per_step=per_step.pop(), sample_interval_ps=radar.dt * 1e12, time_zero_ps=radar.t0 * 1e12,
+        sample_kind=sample_kind)

@@ -17,7 +17,7 @@ from hil.radar.frame_format import (HEADER, HEADER_CRC, HEADER_SIZE, SYNC, TRAIL
 
 logger = logging.getLogger(__name__)
 
-DEFAULT_MAX_BODY = 1 << 20  # largest body accepted [B]; 65535 float32 samples need 262,184
+DEFAULT_MAX_BODY = 1 << 20  # largest body accepted [B]; 65535 float32 samples need 262,188
 
 
 @dataclass
