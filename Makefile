@@ -28,7 +28,7 @@ $(FDTD_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet --no-build-isolation -c constraints.txt -e ".[fdtd]"
 	@touch $(FDTD_STAMP)
 
-.PHONY: help venv test test-slow scenario validate process plan coverage realism bench regress paper twin clean
+.PHONY: help venv test test-slow scenario validate process plan coverage realism bench regress paper twin hil-twin hil replay clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | column -t -s $$'\t'
@@ -76,6 +76,17 @@ paper: $(STAMP) ## landmines with four schemes + ied, beside seed 001 Tables III
 
 twin: $(STAMP) ## the flight twin as a MAVLink 2 vehicle (PX4-like, to 127.0.0.1:14540/14550): [NAME=landmines] [SPEEDUP=1] [SEED=]
 	$(PY) -m hil.twin --scenario $(SCENARIO_ARG) $(if $(SPEEDUP),--speedup $(SPEEDUP)) $(if $(SEED),--seed $(SEED))
+
+hil-twin: $(STAMP) ## bench session against the twin (vehicle over UDP + virtual radar on a pty): [NAME=regress-small] [SPEEDUP=10] [OUT=dir] [COMPARE=1]
+	$(PY) -m hil.bench twin --scenario $(if $(FILE),$(FILE),$(or $(NAME),regress-small)) --speedup $(or $(SPEEDUP),10) $(if $(OUT),--out $(OUT)) $(if $(filter 1 yes true,$(COMPARE)),--compare-offline)
+
+hil: $(STAMP) ## bench session against the real autopilot and radar: NAME=lane MAVLINK=udpin:0.0.0.0:14550 RADAR=/dev/ttyUSB0 [BAUD=921600] [OUT=dir]
+	@test -n "$(MAVLINK)" -a -n "$(RADAR)" || { echo "usage: make hil NAME=lane MAVLINK=url RADAR=port [BAUD=] [OUT=]"; exit 2; }
+	$(PY) -m hil.bench live --scenario $(SCENARIO_ARG) --mavlink $(MAVLINK) --radar $(RADAR) $(if $(BAUD),--baud $(BAUD)) $(if $(OUT),--out $(OUT))
+
+replay: $(STAMP) ## geo-reference and process a recorded bench session again: RUN=dir [OUT=dir]
+	@test -n "$(RUN)" || { echo "usage: make replay RUN=runs/hil-... [OUT=dir]"; exit 2; }
+	$(PY) -m hil.bench replay $(RUN) $(if $(OUT),--out $(OUT))
 
 clean: ## remove run outputs and caches (keeps .venv)
 	rm -rf runs .pytest_cache build *.egg-info

@@ -66,7 +66,8 @@ def frames_and_triggers():
                 out.append((tv, M.MAVLink_camera_trigger_message(int(round(tv * 1e6)), cycle)))
             for row in G.steps[k]:
                 tx, rx = (int(a) for a in G.channels[row])
-                out.append((tv + 0.02, AScanFrame(ts, cycle, k, 6, tx, rx, np.full(512, row, np.int16))))
+                out.append((tv + 0.02, AScanFrame(ts, cycle, k, 6, tx, rx, np.full(512, row, np.int16),
+                                                  amplitude_scale=SCALE)))
     return out
 
 
@@ -74,7 +75,7 @@ def record(path, events):
     w = DatasetWriter(path, channels=G.channels, tx_offset_body=G.tx_offset_body, rx_offset_body=G.rx_offset_body,
                       dt=5e-11, t0=0.0, f_min=1e9, f_max=3e9, n_samples=512)
     done = []
-    rec = BenchRecorder(w, G, sweeps={3: (0, 1)}, amplitude_scale=SCALE, origin_enu=ORIGIN, max_gap_s=0.3,
+    rec = BenchRecorder(w, G, sweeps={3: (0, 1)}, origin_enu=ORIGIN, max_gap_s=0.3,
                         on_sweep_done=lambda k, r: done.append((k, r.n_scans)))
     for k, (_, e) in enumerate(events):
         if isinstance(e, AScanFrame):

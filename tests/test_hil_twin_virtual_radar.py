@@ -59,6 +59,7 @@ def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose():
     tty.setraw(slave)
     settings = settings_for_preset(s.radar.array, s.radar)
     device = RadarDevice(SerialLink(os.ttyname(slave)), vr.source, settings, speedup=speedup,
+                         amplitude_scale=vr.amplitude_scale,
                          clock=vr.device_clock(speedup, sim_now), epoch=0.0, max_lag_cycles=50.0).start()
     client = RadarClient(SerialLink(master), ack_timeout=0.5, retries=2)
     try:
@@ -66,8 +67,8 @@ def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose():
         client.start()
         frames = [f for f in client.frames(max_frames=24, idle_timeout=10.0) if isinstance(f, AScanFrame)]
         client.stop()
-        print(f"virtual radar: {vr.counters.steps} steps, {vr.counters.synth_s / vr.counters.steps * 1e3:.1f} ms "
-              f"synthesis per step")
+        print(f"virtual radar: {vr.counters.steps} steps in {vr.counters.calls} calls, "
+              f"{vr.counters.synth_s / vr.counters.calls * 1e3:.1f} ms synthesis per call")
     finally:
         device.close()
         client.link.close()
@@ -82,19 +83,19 @@ def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose():
     assert 10.0 <= triggers[0][0] <= 10.0 + 30.0
     # each frame = the forward model at the true antennas of its trigger time, to half an int16 count
     row = {(int(a), int(b)): k for k, (a, b) in enumerate(g.channels)}
-    c, sn = math.cos(yaw), math.sin(yaw)
-    rot = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1]])
-    for f in frames[:4]:
-        ch = np.array([row[(f.tx, f.rx)]], dtype=np.int16)
-        tx = pos + g.tx_offset_body[g.channels[ch, 0]] @ rot.T
-        rx = pos + g.rx_offset_body[g.channels[ch, 1]] @ rot.T
-        pair = [k for k, (a, b) in enumerate(settings.step_channels(f.step)) if (a, b) == (f.tx, f.rx)][0]
-        both = np.array([row[p] for p in settings.step_channels(f.step)], dtype=np.int16)
-        txb = pos + g.tx_offset_body[g.channels[both, 0]] @ rot.T
-        rxb = pos + g.rx_offset_body[g.channels[both, 1]] @ rot.T
-        want = _synthesize(spec, txb, rxb, both, np.repeat(q[None], 2, axis=0),
-                           1 + f.cycle * len(g.steps) + f.step)[pair]
-        got = f.samples.astype(np.float64) * vr.amplitude_scale
-        assert np.abs(got - want).max() <= 0.5 * vr.amplitude_scale * (1 + 1e-6)
+    cs, sn = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[cs, -sn, 0], [sn, cs, 0], [0, 0, 1]])
+    cycle_rows = np.array([row[p] for j in range(settings.n_steps) for p in settings.step_channels(j)],
+                          dtype=np.int16)  # a cycle is synthesised in one call, steps in order
+    txc = pos + g.tx_offset_body[g.channels[cycle_rows, 0]] @ rot.T
+    rxc = pos + g.rx_offset_body[g.channels[cycle_rows, 1]] @ rot.T
+    for f in frames[:12]:
+        assert f.amplitude_scale == pytest.approx(vr.amplitude_scale, rel=1e-6)  # carried by every frame
+        k = [i for i, r in enumerate(cycle_rows) if (f.step * 2 <= i < f.step * 2 + 2)
+             and tuple(g.channels[r]) == (f.tx, f.rx)][0]
+        want = _synthesize(spec, txc, rxc, cycle_rows, np.repeat(q[None], 12, axis=0),
+                           1 + f.cycle * len(g.steps))[k]
+        got = f.physical_samples().astype(np.float64)
+        assert np.abs(got - want).max() <= 0.5 * vr.amplitude_scale * (1 + 1e-5)
         assert np.abs(want).max() > 100 * vr.amplitude_scale  # real echoes, not an empty trace
-        assert np.allclose(tx[0], txb[pair]) and np.allclose(rx[0], rxb[pair])
+    assert vr.counters.calls == 2  # one synthesis per switching cycle

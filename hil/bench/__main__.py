@@ -26,7 +26,6 @@ def build_parser() -> argparse.ArgumentParser:
     live.add_argument("--mavlink", required=True, help="autopilot URL, e.g. udpin:0.0.0.0:14550, "
                       "serial:/dev/ttyACM0:921600")
     live.add_argument("--radar", required=True, help="radar serial port, e.g. /dev/ttyUSB0")
-    live.add_argument("--amplitude-scale", type=float, required=True, help="radar counts -> 1/m")
     live.add_argument("--baud", type=int, default=921600)
     live.add_argument("--out", default=None)
     r = sub.add_parser("replay", help="geo-reference and process a recorded session again, make replay")
@@ -66,8 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.cmd == "live":
             s = load_scenario(find_scenario(args.scenario))
             out = _out(args.out, s.name)
-            run_session(BenchConfig(s, args.mavlink, args.radar, out, amplitude_scale=args.amplitude_scale,
-                                    radar_baud=args.baud))
+            run_session(BenchConfig(s, args.mavlink, args.radar, out, radar_baud=args.baud))
             summary = process_scenario_dataset(s, out / "dataset.h5", out)
             print(json.dumps({"detections": summary.get("n_detections")}))
             print(f"products in {out}")

@@ -58,17 +58,16 @@ class BenchRecorder:
     """Feed with on_message / on_frame; `flush()` appends what can be placed; `finish()` the rest."""
 
     def __init__(self, writer: DatasetWriter, geometry: ArrayGeometry, *, sweeps: dict[int, tuple[int, int]],
-                 amplitude_scale: float, origin_enu: np.ndarray | None = None,
+                 origin_enu: np.ndarray | None = None,
                  ref_lever_body: np.ndarray | None = None, max_gap_s: float = 0.5,
                  on_sweep_done: Callable[[int, ScanRecords], None] | None = None,
                  sampling: tuple[float, float, float, float] = (5e-11, 0.0, 1e9, 3e9)) -> None:
-        """sweeps: mission item -> (sweep, direction); amplitude_scale: physical value per count [1/m];
-        origin_enu [m]: ENU of the vehicle's local NED origin; max_gap_s [s]: longest telemetry gap bridged;
+        """sweeps: mission item -> (sweep, direction) (samples: each frame's physical values, its counts times
+        its amplitude scale [1/m]); origin_enu [m]: ENU of the vehicle's local NED origin; max_gap_s [s]: longest telemetry gap bridged;
         on_sweep_done(sweep, records) gets each sweep's scans once its last ones are written (live imaging);
         sampling: (dt [s], t0 [s], f_min [Hz], f_max [Hz]) of those records."""
         self.writer, self.geometry = writer, geometry
         self.sweeps = dict(sweeps)
-        self.amplitude_scale = float(amplitude_scale)
         self.origin_enu = np.zeros(3) if origin_enu is None else np.asarray(origin_enu, dtype=np.float64)
         self.ref_lever_body = ref_lever_body
         self.track = PoseTrack(max_gap_s=max_gap_s)
@@ -218,7 +217,7 @@ class BenchRecorder:
         flags = placed.flags
         self.counters.no_pose += int(missing.sum())
         self.counters.rtk_not_fixed += int(np.sum((F.position_quality(flags) != F.POS_RTK_FIXED) & ~missing))
-        samples = np.stack([f.samples for f in frames]).astype(np.float32) * np.float32(self.amplitude_scale)
+        samples = np.stack([f.physical_samples() for f in frames])
         self.writer.append(samples, t, ch, tx, rx, flags, attitude=att, height_agl=self._height_at(t),
                            sweep=sweep, direction=direction)
         self.counters.written += len(frames)

@@ -4,7 +4,6 @@ other processing settings. The recorder is the live one: the whole telemetry log
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 from typing import Any
@@ -25,7 +24,6 @@ logger = logging.getLogger(__name__)
 def replay_dataset(s: Scenario, run_dir: Path, dataset: Path) -> dict[str, Any]:
     """Write `dataset` from run_dir's bench.tlog and radar.bin; returns the recorder and parser counters."""
     run_dir = Path(run_dir)
-    meta = json.loads((run_dir / "bench.json").read_text(encoding="utf-8"))
     geometry = array_preset(s.radar.array)
     plan, home, _, sweeps, _, _, _ = mission_of(s)
     from scenarios.runner import dataset_header
@@ -44,8 +42,7 @@ def replay_dataset(s: Scenario, run_dir: Path, dataset: Path) -> dict[str, Any]:
         raise BenchError(f"{run_dir / 'bench.tlog'} holds no HOME_POSITION: the local origin is unknown")
     with DatasetWriter(dataset, **dataset_header(s, geometry, plan.scheme, "gprsar-twin bench replay")) as w:
         w.write_truth(targets=s.scene.targets, scene=s.scene)
-        rec = BenchRecorder(w, geometry, sweeps=sweeps, amplitude_scale=float(meta["amplitude_scale"]),
-                            origin_enu=origin, sampling=(s.radar.dt, s.radar.t0, s.radar.f_min, s.radar.f_max))
+        rec = BenchRecorder(w, geometry, sweeps=sweeps, origin_enu=origin, sampling=(s.radar.dt, s.radar.t0, s.radar.f_min, s.radar.f_max))
         for m in msgs:
             rec.on_message(m)
         parser = StreamParser()

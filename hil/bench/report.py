@@ -42,6 +42,7 @@ def write_bench_report(s: Scenario, out: Path, session: dict[str, Any], summary:
                   "no_pose": rec["no_pose"], "rtk_not_fixed": rec["rtk_not_fixed"],
                   "parser": session["radar_parser"], "client": session["radar_client"]},
         "clock_map": session["clock_map"], "link": session["link"], "live": session["live"],
+        "georeference_error": session.get("georeference_error"),
         "mission": {"items": session["mission_items"], "upload_s": session["upload_s"]},
         "offline": None if offline is None else {"pd": offline["detection"]["pd"],
                                                  "false_alarms": offline["detection"]["false_alarms"]},
@@ -68,6 +69,10 @@ def write_bench_report(s: Scenario, out: Path, session: dict[str, Any], summary:
               f"Radar: {rad['frames']} frames received, {rad['written']} written, {rad['off_sweep']} off the sweeps, "
               f"{rad['no_pose']} without a pose, {rad['rtk_not_fixed']} without RTK fixed; parser "
               f"{rad['parser'].get('crc_errors', 0)} CRC errors, {rad['parser'].get('seq_gaps', 0)} sequence gaps.",
+              ("Geo-referencing error (bench TX positions vs the twin's true ones, rms x/y/z): "
+               + "/".join(f"{v * 1000:.1f}" for v in report["georeference_error"]["rms_m"])
+               + f" mm over {report['georeference_error']['scans']} scans." if report.get("georeference_error")
+               else ""),
               f"Live imaging: {report['live']['sweeps_imaged']} sweeps, mean update "
               f"{report['live']['update_s_mean'] if report['live']['update_s_mean'] is not None else float('nan'):.2f} s, "
               f"{report['live']['detections_announced']} detections announced.", ""]

@@ -59,13 +59,12 @@ class BenchError(RuntimeError):
 
 @dataclass
 class BenchConfig:
-    """A session: scenario, link URLs, where to write, timeouts [s wall], the radar's amplitude scale [1/m]."""
+    """A session: scenario, link URLs, where to write, timeouts [s wall]."""
 
     scenario: Scenario
     mavlink_url: str  # e.g. udpin:127.0.0.1:14540, serial:/dev/ttyACM0:921600
     radar_port: str  # e.g. /dev/ttyUSB0, a pty path
     out: Path
-    amplitude_scale: float
     radar_baud: int = 921600
     connect_timeout_s: float = 120.0
     flight_timeout_s: float = 1800.0
@@ -231,8 +230,7 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
         if cfg.live_imaging:
             live = _LiveView(s, out, cfg.rerun, announce)
         sampling = (s.radar.dt, s.radar.t0, s.radar.f_min, s.radar.f_max)
-        recorder = BenchRecorder(writer, geometry, sweeps=sweeps, amplitude_scale=cfg.amplitude_scale,
-                                 origin_enu=origin_enu, on_sweep_done=live.sweep if live else None,
+        recorder = BenchRecorder(writer, geometry, sweeps=sweeps, origin_enu=origin_enu, on_sweep_done=live.sweep if live else None,
                                  sampling=sampling)
 
         def on_msg(m: Any) -> None:
@@ -308,7 +306,7 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
         session = {
             "scenario": s.name, "scheme": plan.scheme, "seed": s.seed, "mavlink": cfg.mavlink_url,
             "radar_port": cfg.radar_port, "wall_s": time.monotonic() - t_start, "mission_items": len(items),
-            "amplitude_scale": cfg.amplitude_scale, "origin_enu": origin_enu.tolist(),
+            "origin_enu": origin_enu.tolist(),
             "upload_s": upload_s, "recorder": dataclasses.asdict(rc),
             "clock_map": dataclasses.asdict(recorder.clock) if recorder.clock else None,
             "radar_client": client.counters.as_dict(),

@@ -94,12 +94,21 @@ def georeference_error(dataset: Path, truth_npz: Path) -> dict[str, Any] | None:
         return None
     d = read_dataset(dataset, with_truth=False)
     tr = np.load(truth_npz)
-    key = {(round(float(t), 6), int(c)): k for k, (t, c) in enumerate(zip(tr["t"], tr["channel"]))}
-    pairs = [(i, key.get((round(float(t), 6), int(c)))) for i, (t, c) in enumerate(zip(d.time, d.channel))]
-    ok = [(i, j) for i, j in pairs if j is not None and F.position_quality(d.flags[i]) != F.POS_NONE]
-    if not ok:
+    ii, jj = [], []
+    for c in np.unique(d.channel):  # the same channel's A-scan nearest in time (steps are 47 ms apart)
+        a = np.flatnonzero((d.channel == c) & (F.position_quality(d.flags) != F.POS_NONE))
+        b = np.flatnonzero(tr["channel"] == c)
+        if not a.size or not b.size:
+            continue
+        b = b[np.argsort(tr["t"][b])]
+        k = np.clip(np.searchsorted(tr["t"][b], d.time[a]), 1, b.size - 1)
+        k = np.where(np.abs(tr["t"][b][k - 1] - d.time[a]) < np.abs(tr["t"][b][k] - d.time[a]), k - 1, k)
+        near = np.abs(tr["t"][b][k] - d.time[a]) < 1e-3
+        ii.append(a[near])
+        jj.append(b[k][near])
+    if not ii or not sum(x.size for x in ii):
         return None
-    i, j = np.array(ok).T
+    i, j = np.concatenate(ii), np.concatenate(jj)
     e = d.tx_pos[i] - tr["tx_pos"][j]
     return {"scans": int(i.size), "mean_m": e.mean(axis=0).tolist(), "rms_m": np.sqrt((e ** 2).mean(axis=0)).tolist(),
             "max_m": np.abs(e).max(axis=0).tolist()}
@@ -116,8 +125,7 @@ def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: floa
     twin = TwinProcess(scenario_ref, speedup=speedup, seed=s.seed, radar_truth=str(out / "radar_truth.npz"))
     announce(f"twin vehicle on udp 127.0.0.1:{twin.api_port}, virtual radar on {twin.radar_path}")
     try:
-        session = run_session(BenchConfig(s, f"udpin:127.0.0.1:{twin.api_port}", twin.radar_path, out,
-                                          amplitude_scale=twin.amplitude_scale or 1.0), announce)
+        session = run_session(BenchConfig(s, f"udpin:127.0.0.1:{twin.api_port}", twin.radar_path, out), announce)
     finally:
         rc = twin.stop()
         (out / "twin.log").write_text("\n".join(twin.lines) + "\n", encoding="utf-8")

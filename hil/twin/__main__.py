@@ -91,7 +91,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if radar is not None:
             radar.close()
             c = radar.radar.counters
-            print(f"virtual radar: {c.steps} steps synthesised ({c.synth_s / max(c.steps, 1) * 1e3:.1f} ms each), "
+            print(f"virtual radar: {c.steps} steps synthesised in {c.calls} calls ({c.synth_s / max(c.calls, 1) * 1e3:.1f} "
+                  f"ms each), held the simulation {v.driver.stats.held_s:.1f} s, "
                   f"{c.no_pose} without a pose, {c.clipped} samples clipped, {c.triggers} triggers; "
                   f"device sent {radar.device.counters.frames_sent}, dropped {radar.device.counters.frames_dropped}",
                   flush=True)

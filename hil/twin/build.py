@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from gprsar.geodesy import GeoPoint
 from hil.radar.device import RadarDevice
+from hil.radar.frame_format import DeviceState
 from hil.radar.serial_link import SerialLink
 from hil.radar.settings import RadarSettings
 from hil.twin.core_factory import TwinSetup, ground_clearance, make_twin_core
@@ -76,6 +77,8 @@ def build_radar(vehicle: TwinVehicle, spec: SynthesisSpec, settings: RadarSettin
     vr = VirtualRadar(spec, driver.history, clock=clock, on_trigger=vehicle.camera_trigger, workers=workers)
     sp = speedup if speedup > 0 else 50.0  # a free-running twin: pace the radar as if 50x
     # never drop steps to catch up: every frame carries its own trigger time, late is only latency
-    device = RadarDevice(SerialLink(master), vr.source, settings, speedup=sp,
+    device = RadarDevice(SerialLink(master), vr.source, settings, speedup=sp, amplitude_scale=vr.amplitude_scale,
                          clock=vr.device_clock(sp, lambda: driver.state.t), epoch=0.0, max_lag_cycles=1e9)
+    vr.streaming = lambda: device.state == DeviceState.STREAMING
+    driver.gate = vr.may_step  # the simulation waits for the radar rather than leaving it behind
     return TwinRadar(device, vr, os.ttyname(slave), (slave,))

@@ -15,6 +15,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -56,6 +57,7 @@ class DriverStats:
     max_late_s: float = 0.0
     sim_s: float = 0.0
     wall_s: float = 0.0
+    held_s: float = 0.0  # wall time held back by the gate [s]
 
     @property
     def real_time_factor(self) -> float:
@@ -79,6 +81,9 @@ class RealtimeDriver:
         self.late_tolerance, self.late_min_s = float(late_tolerance), float(late_min_s)
         self.lock = lock or threading.RLock()
         self.stats = DriverStats()
+        # back-pressure: gate(t_sim) False holds the simulation (a simulated device, e.g. the virtual radar,
+        # that must not be left behind); held time is neither late nor counted against lockstep
+        self.gate: Callable[[float], bool] | None = None
         self.history = TruthHistory()  # the true pose of the last steps (the virtual radar's antenna positions)
         self.state: TwinState = self._snapshot()
         self._stop = threading.Event()
@@ -142,6 +147,12 @@ class RealtimeDriver:
         for k in range(n):
             if stop.is_set():
                 break
+            if self.gate is not None and not self.gate(self.core.t):
+                t_hold = time.perf_counter()
+                while not self.gate(self.core.t) and not stop.is_set():
+                    time.sleep(0.0005)
+                st.held_s += time.perf_counter() - t_hold
+                wall0, k0 = time.perf_counter(), k  # re-anchor: a hold is not lateness
             if dt_wall > 0:
                 due = wall0 + (k - k0) * dt_wall
                 now = time.perf_counter()

@@ -118,6 +118,7 @@ class VirtualRadarCounters:
     clipped: int = 0
     no_pose: int = 0
     triggers: int = 0
+    calls: int = 0  # synthesis calls (one per switching cycle)
     synth_s: float = 0.0  # wall time spent synthesising [s]
 
 
@@ -126,9 +127,10 @@ class VirtualRadar:
 
     def __init__(self, spec: SynthesisSpec, history: TruthHistory, *, clock: RadarClock | None = None,
                  on_trigger: Callable[[float, int], None] | None = None, workers: int = 1,
-                 pose_wait_s: float = 2.0) -> None:
+                 pose_wait_s: float = 5.0, max_lead_s: float = 1.0) -> None:
         """workers: 1 = a worker process, 0 = in-process; pose_wait_s [s wall]: longest wait for the truth of a
-        trigger time the simulation has not reached yet."""
+        trigger time the simulation has not reached yet; max_lead_s [s]: how far the simulation may run ahead
+        of the radar (may_step)."""
         self.spec, self.history = spec, history
         self.geometry: ArrayGeometry = array_preset(spec.array)
         self.clock = clock or RadarClock()
@@ -137,6 +139,10 @@ class VirtualRadar:
         self.amplitude_scale = FULL_SCALE_MARGIN * spec.surface_ref / 32767.0  # [1/m per count]
         self.counters = VirtualRadarCounters()
         self._truth: list[tuple] = []  # (cycle, step, channel row, t_vehicle, tx xyz, rx xyz) per A-scan
+        self._cycle_cache: dict[tuple[int, int], tuple] = {}  # (cycle, step) -> (counts, tx, rx, channel rows)
+        self.last_t = -math.inf  # vehicle time of the last step served [s]
+        self.max_lead_s = float(max_lead_s)
+        self.streaming: Callable[[], bool] = lambda: False  # set by the owner: is the radar device streaming
         self._row = {(int(t), int(r)): k for k, (t, r) in enumerate(self.geometry.channels)}
         self._pool: ProcessPoolExecutor | None = None
         if workers:
@@ -161,50 +167,84 @@ class VirtualRadar:
         """The RadarDevice `clock` (with epoch 0) for a device created with `speedup`: radar time / speedup [s]."""
         return lambda: self.clock.radar_time(t_vehicle_now()) / speedup
 
-    def _pose(self, t: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """The true pose at t [s]: waits (bounded) while t is ahead of the simulation, None once forgotten."""
+    def _pose(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The true poses at times t [s]: waits (bounded) while t is ahead of the simulation, None once forgotten."""
         t_end = time.monotonic() + self.pose_wait_s
         while True:
-            pose = self.history.at(np.array([t]))
-            if pose is not None or time.monotonic() > t_end or not t >= self.history.oldest_t:
+            pose = self.history.at(t)
+            if pose is not None or time.monotonic() > t_end or not t.min() >= self.history.oldest_t:
                 return pose
             time.sleep(0.001)
 
     def source(self, req: StepRequest) -> list[np.ndarray]:
-        """The step's int16 A-scans synthesised at the true antenna positions of its trigger time."""
+        """The step's int16 A-scans synthesised at the true antenna positions of its trigger time.
+
+        A whole switching cycle is synthesised in one call (the per-call set-up dominates a 2-scan step), once
+        the simulation has passed its last step: a step is served at most one cycle after its trigger time,
+        which the bench does not see (every frame carries its trigger time)."""
         t_v = self.clock.vehicle_time(req.timestamp_us * 1e-6)
         if req.step == 0 and self.on_trigger is not None:
             self.on_trigger(t_v, req.cycle)
             self.counters.triggers += 1
         n_s = req.settings.n_samples
-        pose = self._pose(t_v)
-        if pose is None:  # outside the simulated window: the radar still sends its step, of zeros
-            self.counters.no_pose += 1
+        key = (req.cycle, req.step)
+        if key not in self._cycle_cache:
+            self._synthesize_cycle(req, t_v)
+        counts, tx, rx, ch = self._cycle_cache.pop(key)
+        self.last_t = t_v
+        if counts is None:  # outside the simulated window: the radar still sends its step, of zeros
             return [np.zeros(n_s, np.int16) for _ in req.channels]
-        p, q = pose
-        ch = np.array([self._row[c] for c in req.channels], dtype=np.int16)
-        g = self.geometry
-        rot = quat_to_matrix(q)[0]
-        tx = p[0] + g.tx_offset_body[g.channels[ch, 0]] @ rot.T
-        rx = p[0] + g.rx_offset_body[g.channels[ch, 1]] @ rot.T
-        qn = np.repeat(q, ch.size, axis=0)
-        for k in range(ch.size):
+        for k in range(len(ch)):
             self._truth.append((req.cycle, req.step, int(ch[k]), t_v, *tx[k], *rx[k]))
+        if counts.shape[1] != n_s:
+            raise ValueError(f"synthesised {counts.shape[1]} samples, the radar is configured for {n_s}")
+        return [counts[k] for k in range(len(ch))]
+
+    def _synthesize_cycle(self, req: StepRequest, t_v: float) -> None:
+        """Fill the cache with steps req.step.. of req's cycle (their poses once simulated)."""
+        s, g = req.settings, self.geometry
+        steps = list(range(req.step, s.n_steps))
+        t_steps = np.array([self.clock.vehicle_time((req.timestamp_us + (j - req.step) * s.step_period_us) * 1e-6)
+                            for j in steps])
+        t_steps[0] = t_v
+        pose = self._pose(t_steps)
+        if pose is None:
+            self.counters.no_pose += len(steps)
+            for j in steps:
+                self._cycle_cache[(req.cycle, j)] = (None, None, None, ())
+            return
+        p, q = pose
+        rows, tx, rx, qn, step_of = [], [], [], [], []
+        for i, j in enumerate(steps):
+            ch = np.array([self._row[c] for c in s.step_channels(j)], dtype=np.int16)
+            rot = quat_to_matrix(q[i:i + 1])[0]
+            rows.append(ch)
+            tx.append(p[i] + g.tx_offset_body[g.channels[ch, 0]] @ rot.T)
+            rx.append(p[i] + g.rx_offset_body[g.channels[ch, 1]] @ rot.T)
+            qn.append(np.repeat(q[i:i + 1], ch.size, axis=0))
+            step_of += [j] * ch.size
+        ch_all, tx_all, rx_all, q_all = np.concatenate(rows), np.vstack(tx), np.vstack(rx), np.vstack(qn)
         stream = 1 + req.cycle * len(g.steps) + req.step
         t0 = time.perf_counter()
         if self._pool is not None:
-            y = self._pool.submit(_synthesize, None, tx, rx, ch, qn, stream).result()
+            y = self._pool.submit(_synthesize, None, tx_all, rx_all, ch_all, q_all, stream).result()
         else:
-            y = _synthesize(self.spec, tx, rx, ch, qn, stream)
+            y = _synthesize(self.spec, tx_all, rx_all, ch_all, q_all, stream)
         self.counters.synth_s += time.perf_counter() - t0
-        self.counters.steps += 1
+        self.counters.steps += len(steps)
+        self.counters.calls += 1
         counts = np.rint(np.asarray(y, dtype=np.float64) / self.amplitude_scale)
-        clipped = np.abs(counts) > 32767
-        self.counters.clipped += int(clipped.sum())
+        self.counters.clipped += int(np.sum(np.abs(counts) > 32767))
         counts = np.clip(counts, -32767, 32767).astype(np.int16)
-        if counts.shape[1] != n_s:
-            raise ValueError(f"synthesised {counts.shape[1]} samples, the radar is configured for {n_s}")
-        return [counts[k] for k in range(ch.size)]
+        step_of = np.array(step_of)
+        for j in steps:
+            sel = step_of == j
+            self._cycle_cache[(req.cycle, j)] = (counts[sel], tx_all[sel], rx_all[sel], ch_all[sel])
+
+    def may_step(self, t_sim: float) -> bool:
+        """Back-pressure for the real-time driver: False while the simulation at t_sim [s] is more than
+        `max_lead_s` ahead of the last step the radar served (its synthesis would be left behind)."""
+        return not (math.isfinite(self.last_t) and t_sim - self.last_t > self.max_lead_s and self.streaming())
 
     def save_truth(self, path: str) -> int:
         """The true antenna positions of every A-scan sent (npz: cycle, step, channel, t [s], tx, rx [m ENU]);

@@ -1,0 +1,65 @@
+"""`make hil-twin` end to end: the bench flies regress-small through the twin vehicle (UDP) while recording the
+twin's virtual radar (pty) at SPEEDUP 10, geo-references live, images sweep by sweep, processes and scores;
+then `make replay` rebuilds the same dataset from what the links carried."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gprsar.io import flags as F
+from gprsar.io.dataset import read_dataset
+from hil.bench.replay import replay_dataset
+from hil.bench.twin_session import run_twin_session
+from scenarios.schema import load_scenario
+
+pytestmark = pytest.mark.timeout(600)
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    out = tmp_path_factory.mktemp("hil") / "run"
+    s = load_scenario("scenarios/regress-small.toml")
+    lines: list[str] = []
+    report = run_twin_session(s, "regress-small", out, speedup=10.0, announce=lines.append)
+    return s, out, report, lines
+
+
+def test_products_and_counters(session):
+    s, out, report, lines = session
+    for name in ("dataset.h5", "image.h5", "detections.json", "summary.json", "report.json", "report.md",
+                 "recording.rrd", "bench.tlog", "radar.bin", "bench.json", "twin.log"):
+        assert (out / name).stat().st_size > 0, name
+    rad = report["radar"]
+    assert rad["parser"]["crc_errors"] == 0 and rad["parser"]["seq_gaps"] == 0 and rad["parser"]["resyncs"] == 0
+    assert rad["written"] > 7000 and rad["no_pose"] == 0 and rad["rtk_not_fixed"] == 0
+    assert rad["written"] + rad["off_sweep"] == rad["frames"]
+    # the clock map recovered the virtual radar's clock (offset 1000 s, +40 ppm: vehicle = (radar - 1000) / (1 + 40e-6))
+    cm = report["clock_map"]
+    assert cm["source"] == "trigger" and cm["drift"] == pytest.approx(1 / (1 + 40e-6) - 1, abs=1e-7)
+    ge = report["georeference_error"]
+    assert ge["scans"] == rad["written"] and max(ge["rms_m"]) < 0.02
+    d = read_dataset(out / "dataset.h5")
+    assert set(np.unique(d.sweep)) == set(range(15)) and np.all(F.position_quality(d.flags) == F.POS_RTK_FIXED)
+    assert report["live"]["sweeps_imaged"] == 15 and any("detection at" in x for x in lines)
+    print(json.dumps({"targets": [(t["id"], t["pscr_db"]["psm"]) for t in report["targets"]],
+                      "detection": report["detection"], "georeference_rms_mm": [v * 1e3 for v in ge["rms_m"]]}))
+
+
+def test_targets_imaged(session):
+    s, out, report, _ = session
+    pscr = {t["id"]: t["pscr_db"]["psm"] for t in report["targets"]}
+    assert all(np.isfinite(v) for v in pscr.values())
+    assert report["detection"]["pd"] >= 0.5
+    assert pscr["a"] > 10.0 and pscr["b"] > 10.0  # the AT mine and the cans stand out as they do offline
+
+
+def test_replay_gives_the_recorded_dataset(session, tmp_path):
+    s, out, _, _ = session
+    counts = replay_dataset(s, out, tmp_path / "replay.h5")
+    a, b = read_dataset(out / "dataset.h5"), read_dataset(tmp_path / "replay.h5")
+    assert counts["recorder"]["written"] == a.n_scans == b.n_scans
+    assert np.array_equal(a.channel, b.channel) and np.array_equal(a.samples, b.samples)
+    assert np.abs(a.tx_pos - b.tx_pos).max() < 1e-6 and np.abs(a.time - b.time).max() < 1e-6
