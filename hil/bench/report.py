@@ -16,8 +16,11 @@ def _pscr(row: dict[str, Any]) -> float | None:
 
 
 def write_bench_report(s: Scenario, out: Path, session: dict[str, Any], summary: dict[str, Any],
-                       offline: dict[str, Any] | None, *, speedup: float, wall_s: float) -> dict[str, Any]:
-    """Write report.json and report.md into `out`; returns the report dict."""
+                       offline: dict[str, Any] | None, *, speedup: float, wall_s: float,
+                       true_positions: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write report.json and report.md into `out`; returns the report dict. offline: an offline run's report
+    (another flight of the scenario); true_positions: the process summary of the same recording with the
+    twin's true antenna positions."""
     from scenarios.runner import target_rows
 
     metrics = summary.get("metrics", {})
@@ -31,6 +34,10 @@ def write_bench_report(s: Scenario, out: Path, session: dict[str, Any], summary:
             r["offline_detected"] = o.get("detected") if o else None
             a, b = _pscr(r), r["offline_pscr_db"]
             r["delta_pscr_db"] = None if a is None or b is None else a - b
+    truth_pscr = ((true_positions or {}).get("metrics", {}).get("pscr_db", {}) or {}).get("psm", {})
+    for r in rows:
+        if true_positions is not None:
+            r["true_positions_pscr_db"] = json_safe(truth_pscr.get(r["id"]))
     rec = session["recorder"]
     report = {
         "scenario": s.name, "mode": "hil", "scheme": session["scheme"], "seed": s.seed, "speedup": speedup,
@@ -51,12 +58,16 @@ def write_bench_report(s: Scenario, out: Path, session: dict[str, Any], summary:
     (out / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     lines = [f"# Bench (HIL) run: {s.name}", "",
              f"Scheme {report['scheme']}, seed {s.seed}, SPEEDUP {speedup:g}, {wall_s:.0f} s wall.", "",
-             "| target | depth [m] | PSCR PSM [dB] | detected |" + (" offline PSCR [dB] | difference [dB] |"
-                                                                    if offline else ""),
-             "|---|---|---|---|" + ("---|---|" if offline else "")]
+             "| target | depth [m] | PSCR PSM [dB] | detected |"
+             + (" same flight, true positions [dB] |" if true_positions is not None else "")
+             + (" offline PSCR [dB] | difference [dB] |" if offline else ""),
+             "|---|---|---|---|" + ("---|" if true_positions is not None else "") + ("---|---|" if offline else "")]
     for r in rows:
         p = _pscr(r)
         cells = [r["id"], f"{r['depth_m']:.2f}", "-" if p is None else f"{p:.1f}", "yes" if r["detected"] else "no"]
+        if true_positions is not None:
+            tp = r.get("true_positions_pscr_db")
+            cells.append("-" if tp is None else f"{tp:.1f}")
         if offline:
             o, d = r.get("offline_pscr_db"), r.get("delta_pscr_db")
             cells += ["-" if o is None else f"{o:.1f}", "-" if d is None else f"{d:+.1f}"]

@@ -83,17 +83,12 @@ class TwinProcess:
         return self.proc.returncode
 
 
-def georeference_error(dataset: Path, truth_npz: Path) -> dict[str, Any] | None:
-    """The bench's TX positions against the twin's true ones, per axis [m]: mean, rms, max, scans compared."""
+def _match_truth(d: Any, tr: Any) -> tuple[Any, Any] | None:
+    """Rows (dataset, truth) of the same A-scans: same channel, nearest trigger time within 1 ms."""
     import numpy as np
 
     from gprsar.io import flags as F
-    from gprsar.io.dataset import read_dataset
 
-    if not Path(truth_npz).exists():
-        return None
-    d = read_dataset(dataset, with_truth=False)
-    tr = np.load(truth_npz)
     ii, jj = [], []
     for c in np.unique(d.channel):  # the same channel's A-scan nearest in time (steps are 47 ms apart)
         a = np.flatnonzero((d.channel == c) & (F.position_quality(d.flags) != F.POS_NONE))
@@ -108,10 +103,48 @@ def georeference_error(dataset: Path, truth_npz: Path) -> dict[str, Any] | None:
         jj.append(b[k][near])
     if not ii or not sum(x.size for x in ii):
         return None
-    i, j = np.concatenate(ii), np.concatenate(jj)
+    return np.concatenate(ii), np.concatenate(jj)
+
+
+def georeference_error(dataset: Path, truth_npz: Path) -> dict[str, Any] | None:
+    """The bench's TX positions against the twin's true ones, per axis [m]: mean, rms, max, scans compared."""
+    import numpy as np
+
+    from gprsar.io.dataset import read_dataset
+
+    if not Path(truth_npz).exists():
+        return None
+    d = read_dataset(dataset, with_truth=False)
+    tr = np.load(truth_npz)
+    m = _match_truth(d, tr)
+    if m is None:
+        return None
+    i, j = m
     e = d.tx_pos[i] - tr["tx_pos"][j]
     return {"scans": int(i.size), "mean_m": e.mean(axis=0).tolist(), "rms_m": np.sqrt((e ** 2).mean(axis=0)).tolist(),
             "max_m": np.abs(e).max(axis=0).tolist()}
+
+
+def with_true_positions(dataset: Path, truth_npz: Path, out: Path) -> int:
+    """A copy of `dataset` whose TX / RX positions are the twin's true ones (the same flight and the same samples
+    as the bench recorded, geo-referenced perfectly); scans without a match are left out. Rows written."""
+    import dataclasses
+
+    import numpy as np
+
+    from gprsar.io.dataset import read_dataset, write_dataset
+
+    d = read_dataset(dataset)
+    tr = np.load(truth_npz)
+    m = _match_truth(d, tr)
+    if m is None:
+        raise BenchError(f"no A-scan of {dataset} matches the twin's truth {truth_npz}")
+    i, j = m
+    order = np.argsort(i)
+    i, j = i[order], j[order]
+    sub = d.select(i)
+    write_dataset(out, dataclasses.replace(sub, tx_pos=tr["tx_pos"][j], rx_pos=tr["rx_pos"][j]))
+    return int(i.size)
 
 
 def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: float = 10.0,
@@ -132,8 +165,14 @@ def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: floa
     announce(f"twin stopped (exit {rc}); processing the recorded dataset")
     summary = process_scenario_dataset(s, out / "dataset.h5", out)
     georef = georeference_error(out / "dataset.h5", out / "radar_truth.npz")
+    truth_run = None
     if georef:
         session["georeference_error"] = georef
+        # the same flight and samples with perfect positions: what the bench's geo-referencing costs
+        tdir = out / "true-positions"
+        tdir.mkdir(exist_ok=True)
+        with_true_positions(out / "dataset.h5", out / "radar_truth.npz", tdir / "dataset.h5")
+        truth_run = process_scenario_dataset(s, tdir / "dataset.h5", tdir)
     offline = None
     if compare_offline:
         from scenarios.runner import run_scenario
@@ -141,5 +180,5 @@ def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: floa
         announce("offline run of the same scenario for comparison")
         offline = run_scenario(s, out / "offline", show=False)
     report = write_bench_report(s, out, session, summary, offline, speedup=speedup,
-                                wall_s=time.monotonic() - t0)
+                                wall_s=time.monotonic() - t0, true_positions=truth_run)
     return report
