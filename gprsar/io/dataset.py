@@ -3,25 +3,33 @@
 The dataset is the one boundary between how the data was made (simulation, bench, another tool) and the
 processing chain. `DatasetWriter` appends chunks of A-scans to resizable datasets in SWMR mode and updates the
 root attribute `n_scans_complete` after each flushed chunk, so a file whose writer was killed still reads back
-every chunk reported complete. `read_dataset` validates the layout and returns `ScanRecords`; `DatasetReader` /
-`iter_chunks` follow a file that is still being written (live / HIL mode).
+every chunk reported complete. Every dataset the writer makes carries a Fletcher-32 checksum per HDF5 chunk.
+`read_dataset` validates the layout and returns `ScanRecords`; `DatasetReader` / `iter_chunks` follow a file that
+is still being written (live / HIL mode). Damage is reported, never imaged: a truncated file is read as far as its
+complete chunks go or refused (`DatasetTruncatedError`), corrupt metadata is refused (`DatasetDamagedError`), and
+the rows of a chunk that fails its checksum are flagged or left out (`DamagedDatasetWarning`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import dataclasses
+import functools
+import itertools
 import json
 import logging
 import math
 import time as _time
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 
+from gprsar.io.flags import CORRUPT_FRAME
 from gprsar.io.records import ScanRecords
 from gprsar.scene import Clutter, Scene, SoilLayer, Surface, Target, Terrain
 
@@ -32,6 +40,13 @@ FORMAT_VERSION = 1  # newest version this module reads and the version it writes
 LIBVER = ("v110", "v110")  # HDF5 >= 1.10 can read the files; v110 is the lowest bound that supports SWMR
 
 OPTIONAL_SCAN_FIELDS = ("attitude", "height_agl", "sweep", "direction")
+PAYLOAD_FIELDS = ("samples", "raw_samples")  # a corrupt chunk of these is flagged CORRUPT_FRAME and set to NaN
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+# HDF5's SWMR reader retries a metadata block whose checksum fails 100 times, doubling a 1 ns sleep each time
+# (2**99 ns in all: it never returns on a damaged or truncated file); 28 tries sleep 2**27 ns = 0.13 s in all
+# (a failed block costs ~0.3 s, measured), still far longer than the torn read of a block the writer is
+# rewriting, which is what the retries are for
+SWMR_METADATA_READ_ATTEMPTS = 28
 _RESERVED_ROOT_ATTRS = ("format", "version", "n_scans_complete", "writer_open")
 
 # per-scan datasets: name -> (dtype, trailing shape; "Ns"/"Nr" are resolved from the header)
@@ -83,8 +98,28 @@ class DatasetOpenError(DatasetFormatError):
     """The file is not (yet) a readable HDF5 file: not HDF5, or locked / half-created by its writer."""
 
 
+class DatasetDamagedError(DatasetFormatError):
+    """The file is damaged: its HDF5 metadata fails its checksums (or cannot be decoded); nothing is read."""
+
+
+class DatasetTruncatedError(DatasetDamagedError):
+    """The file is shorter than its HDF5 superblock says (a copy cut short, a full disk); what is left is unusable."""
+
+
 class IncompleteDatasetWarning(UserWarning):
     """The file holds rows beyond `n_scans_complete` (writer killed mid-chunk); they were ignored."""
+
+
+class DamagedDatasetWarning(UserWarning):
+    """Rows of a damaged file were flagged or left out: chunks failed their checksum, or lie beyond a truncation.
+
+    `damage` lists (dataset, first row, end row, what was done) for each bad chunk, rows 0-based in the file.
+    """
+
+    def __init__(self, message: str, damage: Sequence[tuple[str, int, int, str]] = ()) -> None:
+        """Warning `message`; `damage` as in the class docstring."""
+        super().__init__(message)
+        self.damage = list(damage)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -274,6 +309,11 @@ def _write_root_attrs(f: h5py.File, root_attrs: Mapping[str, Any]) -> None:
         f.attrs[k] = v
 
 
+def _create_checked(group: h5py.Group, name: str, data: np.ndarray) -> h5py.Dataset:
+    """A numeric dataset holding `data`, chunked with a Fletcher-32 checksum on each chunk."""
+    return group.create_dataset(name, data=np.asarray(data), chunks=True, fletcher32=True)
+
+
 def _write_radar_group(f: h5py.File, *, dt: float, t0: float, f_min: float, f_max: float, channels: np.ndarray,
                        tx_offset_body: np.ndarray, rx_offset_body: np.ndarray, raw_dt: float | None,
                        mseq_code: np.ndarray | None) -> None:
@@ -281,12 +321,12 @@ def _write_radar_group(f: h5py.File, *, dt: float, t0: float, f_min: float, f_ma
     radar = f.create_group("radar")
     for k, v in (("dt", dt), ("t0", t0), ("f_min", f_min), ("f_max", f_max)):
         radar.attrs[k] = float(v)
-    radar.create_dataset("channels", data=channels)
-    radar.create_dataset("tx_offset_body", data=tx_offset_body).attrs["units"] = "m"
-    radar.create_dataset("rx_offset_body", data=rx_offset_body).attrs["units"] = "m"
+    _create_checked(radar, "channels", channels)
+    _create_checked(radar, "tx_offset_body", tx_offset_body).attrs["units"] = "m"
+    _create_checked(radar, "rx_offset_body", rx_offset_body).attrs["units"] = "m"
     if raw_dt is not None:
         radar.attrs["raw_dt"] = float(raw_dt)
-        radar.create_dataset("mseq_code", data=mseq_code)
+        _create_checked(radar, "mseq_code", mseq_code)
 
 
 class DatasetWriter:
@@ -362,13 +402,13 @@ class DatasetWriter:
             raise
 
     def _create_scan_datasets(self, f: h5py.File, chunk_rows: int, compression: str | None) -> dict[str, h5py.Dataset]:
-        """Empty resizable /scans datasets (rows of `chunk_rows` per HDF5 chunk) with their units."""
+        """Empty resizable /scans datasets (`chunk_rows` rows per HDF5 chunk, Fletcher-32 on each) with units."""
         scans = f.create_group("scans")
         out = {}
         for name in self._fields:
             dtype, tail = self._tail(name)
             ds = scans.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype,
-                                      chunks=(chunk_rows, *tail), compression=compression)
+                                      chunks=(chunk_rows, *tail), compression=compression, fletcher32=True)
             ds.attrs["units"], ds.attrs["description"] = _SCAN_UNITS[name]
             out[name] = ds
         return out
@@ -469,20 +509,25 @@ class DatasetWriter:
         g = f.create_group("truth")
         for k in ("tx_pos", "rx_pos"):
             if k in truth:
-                g.create_dataset(k, data=truth[k]).attrs["units"] = "m"
+                _create_checked(g, k, truth[k]).attrs["units"] = "m"
         if "targets" in truth:
             tg = g.create_group("targets")
             for name, col in targets_to_table(truth["targets"]).items():
-                if name in TARGET_STR_COLUMNS:
-                    tg.create_dataset(name, data=col.astype(object), dtype=h5py.string_dtype())
+                if name in TARGET_STR_COLUMNS:  # fixed-length UTF-8: a chunk with a checksum (vlen cannot have one)
+                    data = [str(v).encode("utf-8") for v in col]
+                    dtype = h5py.string_dtype("utf-8", max([len(v) for v in data] + [1]))
+                    tg.create_dataset(name, data=np.array(data, dtype=dtype), chunks=True, fletcher32=True)
                 else:
-                    tg.create_dataset(name, data=col).attrs["units"] = _TARGET_UNITS[name]
+                    _create_checked(tg, name, col).attrs["units"] = _TARGET_UNITS[name]
         if "scene" in truth:
-            g.attrs["scene"] = scene_to_json(truth["scene"])
+            # fixed-length UTF-8: stored in the checksummed object header (a vlen string lives in the global heap,
+            # which has no checksum, and the scene can give the chain its soil permittivity)
+            text = scene_to_json(truth["scene"]).encode("utf-8")
+            g.attrs.create("scene", text, dtype=h5py.string_dtype("utf-8", max(len(text), 1)))
         if "flight" in truth:
             fg = g.create_group("flight")
             for k, v in truth["flight"].items():
-                fg.create_dataset(k, data=v)
+                _create_checked(fg, k, v)
 
     def close(self) -> None:
         """Flush, mark the file closed (writer_open = 0) and write deferred truth; idempotent."""
@@ -586,33 +631,234 @@ def write_dataset(path: str | Path, records: ScanRecords, *, chunk_rows: int | N
 
 
 # ----------------------------------------------------------------------------------------------------------
-# reader
+# reader: opening a file (superblock checked first; SWMR reading with bounded metadata retries)
 # ----------------------------------------------------------------------------------------------------------
 
-def _open_for_read(path: Path) -> h5py.File:
-    """Open a gprsar dataset read-only, as a SWMR reader if its writer is still running or was killed."""
+_M32 = 0xFFFFFFFF
+
+
+def _rot32(x: int, k: int) -> int:
+    """x rotated left by k bits (32-bit)."""
+    return ((x << k) | (x >> (32 - k))) & _M32
+
+
+def _lookup3(data: bytes, initval: int = 0) -> int:
+    """Bob Jenkins' lookup3 `hashlittle` of `data`: the checksum HDF5 stores after its v2/v3 superblock."""
+    n = len(data)
+    a = b = c = (0xDEADBEEF + n + initval) & _M32
+    i = 0
+    while n > 12:
+        a = (a + int.from_bytes(data[i:i + 4], "little")) & _M32
+        b = (b + int.from_bytes(data[i + 4:i + 8], "little")) & _M32
+        c = (c + int.from_bytes(data[i + 8:i + 12], "little")) & _M32
+        a = ((a - c) & _M32) ^ _rot32(c, 4)
+        c = (c + b) & _M32
+        b = ((b - a) & _M32) ^ _rot32(a, 6)
+        a = (a + c) & _M32
+        c = ((c - b) & _M32) ^ _rot32(b, 8)
+        b = (b + a) & _M32
+        a = ((a - c) & _M32) ^ _rot32(c, 16)
+        c = (c + b) & _M32
+        b = ((b - a) & _M32) ^ _rot32(a, 19)
+        a = (a + c) & _M32
+        c = ((c - b) & _M32) ^ _rot32(b, 4)
+        b = (b + a) & _M32
+        n -= 12
+        i += 12
+    if n == 0:
+        return c
+    tail = data[i:i + n] + bytes(12 - n)
+    a = (a + int.from_bytes(tail[0:4], "little")) & _M32
+    b = (b + int.from_bytes(tail[4:8], "little")) & _M32
+    c = (c + int.from_bytes(tail[8:12], "little")) & _M32
+    c = ((c ^ b) - _rot32(b, 14)) & _M32
+    a = ((a ^ c) - _rot32(c, 11)) & _M32
+    b = ((b ^ a) - _rot32(a, 25)) & _M32
+    c = ((c ^ b) - _rot32(b, 16)) & _M32
+    a = ((a ^ c) - _rot32(c, 4)) & _M32
+    b = ((b ^ a) - _rot32(a, 14)) & _M32
+    return ((c ^ b) - _rot32(b, 24)) & _M32
+
+
+@dataclasses.dataclass(frozen=True)
+class _FileState:
+    """What a file's HDF5 superblock says, read before HDF5 opens it (sizes in bytes)."""
+
+    size: int  # bytes on disk when checked
+    eof: int  # end-of-file address the superblock records: the file holds at least this many bytes
+    version: int  # superblock version
+    writer_flags: int  # file consistency flags: bit 0 open for writing, bit 2 open for SWMR writing
+
+    @property
+    def truncated(self) -> bool:
+        """True when the file is shorter than its superblock records (cut short)."""
+        return self.size < self.eof
+
+
+def _read_superblock(path: Path) -> _FileState:
+    """The superblock facts of `path` (signature at 0, 512, 1024, ...); DatasetFormatError subclasses otherwise."""
+    size = path.stat().st_size
+    head = b""
+    where = 0
+    with path.open("rb") as fh:
+        while where + len(HDF5_SIGNATURE) <= size:
+            fh.seek(where)
+            head = fh.read(96)
+            if head.startswith(HDF5_SIGNATURE):
+                break
+            where = 512 if where == 0 else 2 * where
+        else:
+            hint = f"; it holds only {size} bytes: empty or cut short?" if size < 512 else ""
+            raise DatasetOpenError(f"{path} is not a gprsar dataset (not an HDF5 file{hint})")
+    version = head[8] if len(head) > 8 else -1
+    if version in (0, 1):
+        so = head[13] if len(head) > 13 else 8
+        at = 24 if version == 0 else 28  # base address, free-space address, end-of-file address, driver block
+        end, flags = at + 4 * so, int.from_bytes(head[20:24], "little")
+    elif version in (2, 3):
+        so = head[9] if len(head) > 9 else 8
+        at = 12  # base address, superblock extension, end-of-file address, root object header, checksum
+        end, flags = at + 4 * so + 4, head[11] if len(head) > 11 else 0
+    elif version < 0:
+        end, so, at, flags = 96, 8, 0, 0
+    else:
+        raise DatasetDamagedError(f"{path} is damaged: HDF5 superblock version {version} is unknown (corrupt "
+                                  f"bytes at offset {where + 8}, or a newer HDF5 format)")
+    if so not in (2, 4, 8):
+        raise DatasetDamagedError(f"{path} is damaged: its HDF5 superblock gives {so}-byte addresses")
+    if len(head) < end:
+        raise DatasetTruncatedError(f"{path} is truncated: its {size} bytes end inside the HDF5 superblock (a copy "
+                                    f"cut short or a disk that filled up while writing)")
+    if version >= 2 and _lookup3(head[:end - 4]) != int.from_bytes(head[end - 4:end], "little"):
+        raise DatasetDamagedError(f"{path} is damaged: its HDF5 superblock (bytes {where}-{where + end - 1}) fails "
+                                  f"its checksum")
+    eof = int.from_bytes(head[at + 2 * so:at + 3 * so], "little")
+    return _FileState(size=size, eof=eof, version=version, writer_flags=flags)
+
+
+def _superblock(path: Path) -> _FileState:
+    """`_read_superblock`, re-read twice over 0.1 s if it looks damaged or truncated (a writer may be mid-flush)."""
+    for attempt in range(3):
+        try:
+            state = _read_superblock(path)
+        except DatasetDamagedError:
+            if attempt == 2:
+                raise
+        else:
+            if attempt == 2 or not (state.truncated and state.writer_flags):
+                return state
+        _time.sleep(0.05)
+    raise AssertionError("unreachable")
+
+
+@functools.lru_cache(maxsize=1)
+def _read_attempts_setter() -> Callable[[int, int], int] | None:
+    """HDF5's H5Pset_metadata_read_attempts from the library h5py links (h5py does not wrap it), or None."""
+    try:
+        fn = ctypes.CDLL(h5py.h5p.__file__).H5Pset_metadata_read_attempts
+    except (OSError, AttributeError) as exc:
+        logger.warning("cannot bound HDF5's SWMR metadata read retries (%s): reading a damaged file that a writer "
+                       "holds or held may take very long", exc)
+        return None
+    fn.argtypes = [ctypes.c_int64, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _open_swmr(path: Path) -> h5py.File:
+    """Open `path` as a SWMR reader that reads a bad metadata block at most SWMR_METADATA_READ_ATTEMPTS times."""
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_fclose_degree(h5py.h5f.CLOSE_STRONG)  # as h5py.File's own access list: closing closes everything
+    setter = _read_attempts_setter()
+    if setter is not None:
+        with h5py._objects.phil:  # h5py's lock around every HDF5 call
+            if setter(fapl.id, SWMR_METADATA_READ_ATTEMPTS) < 0:
+                raise OSError("H5Pset_metadata_read_attempts failed")
+    fid = h5py.h5f.open(str(path).encode(), h5py.h5f.ACC_RDONLY | h5py.h5f.ACC_SWMR_READ, fapl=fapl)
+    return h5py.File(fid)
+
+
+def _reason(exc: BaseException) -> str:
+    """First line of an (HDF5) exception's message."""
+    text = str(exc.args[0]) if exc.args else type(exc).__name__
+    return text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+
+
+def _truncation(path: Path, state: _FileState, detail: str) -> str:
+    """Message for a truncated file: bytes on disk against the end of file its superblock records, then `detail`."""
+    return (f"{path} is truncated: {state.size} of the {state.eof} bytes its HDF5 superblock records are on disk "
+            f"({state.eof - state.size} missing: a copy cut short, or a disk that filled up while writing); {detail}")
+
+
+def _unreadable(path: Path, exc: OSError) -> DatasetOpenError | DatasetDamagedError:
+    """The error for a file HDF5 will not open: damaged when its metadata checksums fail, else not openable."""
+    if "checksum" in str(exc):
+        return DatasetDamagedError(f"{path} is damaged: HDF5 cannot open it ({_reason(exc)})")
+    return DatasetOpenError(f"{path}: cannot open the HDF5 file ({_reason(exc)})")
+
+
+def _open_for_read(path: Path) -> tuple[h5py.File, _FileState]:
+    """Open a gprsar dataset read-only: plain, or as a SWMR reader while a writer holds (or held) it.
+
+    A truncated file is opened as a SWMR reader too (HDF5 refuses a short file otherwise); the caller reads only
+    what lies inside it, and DatasetTruncatedError is raised where that is not enough.
+    """
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such file")
-    if not h5py.is_hdf5(path):
-        raise DatasetOpenError(f"{path} is not a gprsar dataset (not an HDF5 file)")
-    try:
-        return h5py.File(path, "r")
-    except OSError as plain_exc:
+    state = _superblock(path)
+    if state.truncated:
+        if _read_attempts_setter() is None:
+            raise DatasetTruncatedError(_truncation(path, state, "not read (HDF5's retries cannot be bounded here)"))
         try:
-            return h5py.File(path, "r", swmr=True)
+            return _open_swmr(path), state
+        except OSError as exc:
+            raise DatasetTruncatedError(_truncation(path, state, f"HDF5 cannot open what is left "
+                                                                 f"({_reason(exc)})")) from exc
+    try:
+        return h5py.File(path, "r"), state
+    except OSError as plain_exc:
+        if not state.writer_flags:
+            raise _unreadable(path, plain_exc) from plain_exc
+        try:
+            return _open_swmr(path), state
         except OSError as swmr_exc:
-            raise DatasetOpenError(f"{path}: cannot open the HDF5 file ({plain_exc}; as SWMR reader: "
-                                     f"{swmr_exc})") from swmr_exc
+            if "checksum" in str(swmr_exc):
+                raise _unreadable(path, swmr_exc) from swmr_exc
+            raise DatasetOpenError(f"{path}: cannot open the HDF5 file ({_reason(plain_exc)}; as SWMR reader: "
+                                   f"{_reason(swmr_exc)})") from swmr_exc
+
+
+@contextlib.contextmanager
+def _reading(path: Path, state: _FileState, what: str) -> Iterator[None]:
+    """Report an HDF5 failure while reading `what` as damage: DatasetTruncatedError or DatasetDamagedError."""
+    try:
+        yield
+    except DatasetFormatError:
+        raise
+    except (OSError, KeyError, RuntimeError, UnicodeDecodeError) as exc:
+        if state.truncated:
+            raise DatasetTruncatedError(_truncation(path, state, f"{what} is not in the part that is left "
+                                                                 f"({_reason(exc)})")) from exc
+        raise DatasetDamagedError(f"{path} is damaged: HDF5 cannot read {what} ({_reason(exc)})") from exc
+
+
+# ----------------------------------------------------------------------------------------------------------
+# reader: layout validation and rows
+# ----------------------------------------------------------------------------------------------------------
+
+def _root_attr(f: h5py.File, name: str, default: Any = None) -> Any:
+    """Root attribute `name` as a Python value, `default` if absent (HDF5 errors propagate: h5py's get hides them)."""
+    return _attr_to_python(f.attrs[name]) if name in f.attrs else default
 
 
 def _check_format(path: Path, f: h5py.File) -> None:
-    fmt = _attr_to_python(f.attrs.get("format"))
+    fmt = _root_attr(f, "format")
     if fmt is None:
         raise DatasetFormatError(f"{path} is not a gprsar dataset (root attribute 'format' is missing)")
     if fmt != FORMAT_NAME:
         raise DatasetFormatError(f"{path} is not a gprsar dataset (root attribute 'format' is {fmt!r}, "
                                  f"expected {FORMAT_NAME!r})")
-    version = _attr_to_python(f.attrs.get("version"))
+    version = _root_attr(f, "version")
     if not isinstance(version, int) or version < 1:
         raise DatasetFormatError(f"{path}: root attribute 'version' must be a positive integer, got {version!r}")
     if version > FORMAT_VERSION:
@@ -642,15 +888,106 @@ def _radar_attr(path: Path, f: h5py.File, name: str) -> float:
     return float(v)
 
 
+def _rows_on_disk(ds: h5py.Dataset, n: int, size: int) -> int:
+    """How many of the first `n` rows of `ds` have all their data within the first `size` bytes of the file."""
+    if n == 0 or ds.size == 0 or ds.id.get_create_plist().get_layout() == h5py.h5d.COMPACT:
+        return n  # nothing stored, or stored in the object header (already read)
+    if ds.chunks is None:
+        offset = ds.id.get_offset()
+        return n if offset is not None and offset + ds.id.get_storage_size() <= size else 0
+    steps = [range(0, n, ds.chunks[0])] + [range(0, d, c) for d, c in zip(ds.shape[1:], ds.chunks[1:])]
+    for coord in itertools.product(*steps):  # row-major: the first row block with a chunk missing ends the rows
+        info = ds.id.get_chunk_info_by_coord(coord)
+        if info.byte_offset is None or info.byte_offset + info.size > size:
+            return int(coord[0])
+    return n
+
+
+def _read_rows(ds: h5py.Dataset, start: int, stop: int, dtype: np.dtype,
+               retries: int) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Rows [start, stop) of `ds` as `dtype`, and the row ranges whose chunk fails to read back.
+
+    One read first; if it fails, chunk by chunk to find the bad chunks. A chunk fails when its data no longer
+    match their Fletcher-32 checksum (or no longer decompress); it is read `retries` more times 20 ms apart first
+    (a live writer may be rewriting a partly filled chunk). An error that is not the chunk's data (its index is
+    unreadable) propagates.
+    """
+    out = np.empty((max(stop - start, 0), *ds.shape[1:]), dtype=dtype)
+    if stop <= start:
+        return out, []
+    try:
+        ds.read_direct(out, np.s_[start:stop], np.s_[0:stop - start])
+        return out, []
+    except OSError:
+        if ds.chunks is None:
+            raise
+    bad: list[tuple[int, int]] = []
+    step = ds.chunks[0]
+    a = start
+    while a < stop:
+        b = min(stop, (a // step + 1) * step)
+        for attempt in range(retries + 1):
+            try:
+                ds.read_direct(out, np.s_[a:b], np.s_[a - start:b - start])
+                break
+            except OSError:
+                if attempt == 0:  # raises unless the chunk's stored bytes read (its index is sound): bad data
+                    ds.id.read_direct_chunk((a // step * step,) + (0,) * (ds.ndim - 1))
+                if attempt == retries:
+                    out[a - start:b - start] = 0
+                    bad.append((a, b))
+                else:
+                    _time.sleep(0.02)
+        a = b
+    return out, bad
+
+
+def _row_ranges(ranges: Sequence[tuple[int, int]]) -> str:
+    """Row ranges [a, b) as text 'a-(b-1), ...' (0-based file rows)."""
+    return ", ".join(f"{a}-{b - 1}" if b - a > 1 else str(a) for a, b in ranges)
+
+
+def _damage_message(path: Path, damage: Sequence[tuple[str, int, int, str]]) -> str:
+    """One warning text naming every bad chunk (dataset, rows) and what was done with its rows."""
+    by: dict[tuple[str, str], list[tuple[int, int]]] = {}
+    for name, a, b, action in damage:
+        by.setdefault((name, action), []).append((a, b))
+    parts = [f"/scans/{name} rows {_row_ranges(r)} ({action})" for (name, action), r in by.items()]
+    return (f"{path}: {len(damage)} chunk(s) failed their checksum (corrupt bytes), not imaged: " + "; ".join(parts))
+
+
 class _Layout:
     """Validated header of an open dataset: radar metadata, the per-scan datasets and the complete row count."""
 
-    def __init__(self, path: Path, f: h5py.File, *, with_raw: bool) -> None:
-        _check_format(path, f)
+    def __init__(self, path: Path, f: h5py.File, state: _FileState, *, with_raw: bool) -> None:
         self.path = path
-        self.channels = _dataset(path, f, "/radar/channels", np.dtype(np.int16), (None, 2))[()]
-        self.tx_offset_body = _dataset(path, f, "/radar/tx_offset_body", np.dtype(np.float64), (None, 3))[()]
-        self.rx_offset_body = _dataset(path, f, "/radar/rx_offset_body", np.dtype(np.float64), (None, 3))[()]
+        self.state = state
+        with _reading(path, state, "its layout (root attributes, /radar, /scans)"):
+            self._read_header(f, with_raw)
+        self.n_counted = self.n_complete  # the completion counter (all rows for files from other tools)
+        self.n_lost = 0  # complete rows left out because their data lie beyond a truncation
+        if state.truncated:
+            with _reading(path, state, "the chunk index of /scans"):
+                on_disk = min((_rows_on_disk(ds, self.n_complete, state.size) for ds in self.ds.values()),
+                              default=self.n_complete)
+            self.n_lost = self.n_complete - on_disk
+            self.n_complete = on_disk
+
+    def _table(self, f: h5py.File, name: str, dtype: np.dtype, shape: tuple[Any, ...]) -> np.ndarray:
+        """A whole /radar table, checked against dtype and shape (and, in a truncated file, against the cut)."""
+        ds = _dataset(self.path, f, name, dtype, shape)
+        with _reading(self.path, self.state, name):
+            if self.state.truncated and _rows_on_disk(ds, len(ds), self.state.size) < len(ds):
+                raise DatasetTruncatedError(_truncation(self.path, self.state, f"{name} lies beyond the cut"))
+            return ds[()]
+
+    def _read_header(self, f: h5py.File, with_raw: bool) -> None:
+        """Check format and version, read /radar, open and check the /scans datasets and the row counter."""
+        path = self.path
+        _check_format(path, f)
+        self.channels = self._table(f, "/radar/channels", np.dtype(np.int16), (None, 2))
+        self.tx_offset_body = self._table(f, "/radar/tx_offset_body", np.dtype(np.float64), (None, 3))
+        self.rx_offset_body = self._table(f, "/radar/rx_offset_body", np.dtype(np.float64), (None, 3))
         n_tx, n_rx = len(self.tx_offset_body), len(self.rx_offset_body)
         if len(self.channels) and (self.channels.min() < 0 or self.channels[:, 0].max() >= n_tx
                                    or self.channels[:, 1].max() >= n_rx):
@@ -675,10 +1012,10 @@ class _Layout:
         self.raw_dt = self.mseq_code = None
         if self.has_raw:
             self.raw_dt = _radar_attr(path, f, "raw_dt")
-            self.mseq_code = _dataset(path, f, "/radar/mseq_code", np.dtype(np.int8), (None,))[()]
+            self.mseq_code = self._table(f, "/radar/mseq_code", np.dtype(np.int8), (None,))
         if not with_raw:
             self.ds.pop("raw_samples", None)
-        self.writer_open = bool(_attr_to_python(f.attrs.get("writer_open", 0)))
+        self.writer_open = bool(_root_attr(f, "writer_open", 0))
         has_counter = "n_scans_complete" in f.attrs
         # a writer that is running (or was killed) may have resized some datasets of the next chunk only
         if len(set(lengths.values())) > 1 and not (self.writer_open and has_counter):
@@ -698,14 +1035,47 @@ class _Layout:
         self.n_complete = nc
         self.attrs = {k: _attr_to_python(v) for k, v in f.attrs.items() if k not in _RESERVED_ROOT_ATTRS}
 
-    def records(self, start: int, stop: int, truth: dict[str, Any] | None) -> ScanRecords:
-        arrays = {k: ds[start:stop] for k, ds in self.ds.items()}
-        arrays = {k: v.astype(_SCAN_SPEC[k][0], copy=False) for k, v in arrays.items()}
+    def read(self, names: Sequence[str], start: int,
+             stop: int) -> tuple[dict[str, np.ndarray], np.ndarray, list[tuple[str, int, int, str]]]:
+        """Rows [start, stop) of the /scans datasets `names`, the mask of rows kept, and the damage found.
+
+        Rows of a corrupt chunk of a payload dataset (samples, raw_samples) are kept with CORRUPT_FRAME set in
+        `flags` (when read) and the payload NaN; rows of a corrupt chunk of any other dataset are left out.
+        """
+        retries = 3 if self.state.writer_flags else 0
+        arrays: dict[str, np.ndarray] = {}
+        bad: dict[str, list[tuple[int, int]]] = {}
+        for k in names:
+            with _reading(self.path, self.state, f"/scans/{k} rows {start}-{stop - 1}"):
+                arrays[k], bad[k] = _read_rows(self.ds[k], start, stop, _SCAN_SPEC[k][0], retries)
+        keep = np.ones(max(stop - start, 0), bool)
+        damage: list[tuple[str, int, int, str]] = []
+        for k, ranges in bad.items():
+            for a, b in ranges:
+                rows = slice(a - start, b - start)
+                if k in PAYLOAD_FIELDS:
+                    arrays[k][rows] = np.nan
+                    if "flags" in arrays:
+                        arrays["flags"][rows] |= np.uint8(CORRUPT_FRAME)
+                    damage.append((k, a, b, "rows kept, flagged CORRUPT_FRAME, samples NaN"))
+                else:
+                    keep[rows] = False
+                    damage.append((k, a, b, "rows left out"))
+        if not keep.all():
+            arrays = {k: v[keep] for k, v in arrays.items()}
+        return arrays, keep, damage
+
+    def records(self, start: int, stop: int,
+                truth: dict[str, Any] | None) -> tuple[ScanRecords, list[tuple[str, int, int, str]]]:
+        """Rows [start, stop) as ScanRecords (truth positions are rows [start, stop) too) and the damage found."""
+        arrays, keep, damage = self.read(list(self.ds), start, stop)
+        if truth is not None and not keep.all():
+            truth = {k: (v[keep] if k in ("tx_pos", "rx_pos") else v) for k, v in truth.items()}
         ch = arrays["channel"]
         if len(ch) and (ch.min() < 0 or ch.max() >= len(self.channels)):
             raise DatasetFormatError(f"{self.path}: /scans/channel holds values outside [0, "
                                      f"{len(self.channels)}) (rows of /radar/channels)")
-        return ScanRecords(
+        rec = ScanRecords(
             channels=self.channels.astype(np.int16, copy=False),
             tx_offset_body=self.tx_offset_body.astype(np.float64, copy=False),
             rx_offset_body=self.rx_offset_body.astype(np.float64, copy=False),
@@ -714,6 +1084,20 @@ class _Layout:
             mseq_code=self.mseq_code.astype(np.int8, copy=False) if "raw_samples" in arrays else None,
             attrs=dict(self.attrs), truth=truth, **arrays,
         )
+        return rec, damage
+
+    def warn(self, damage: Sequence[tuple[str, int, int, str]], stacklevel: int) -> None:
+        """Warn (DamagedDatasetWarning) about a truncation and about corrupt chunks, if any."""
+        if self.state.truncated:
+            lost = (f"rows {self.n_complete}-{self.n_counted - 1} of the {self.n_counted} complete rows lie beyond "
+                    f"the cut and were left out" if self.n_lost else f"all {self.n_counted} complete rows lie "
+                    f"inside what is left")
+            warnings.warn(DamagedDatasetWarning(_truncation(self.path, self.state, lost),
+                                                [("*", self.n_complete, self.n_counted, "rows left out")]
+                                                if self.n_lost else []), stacklevel=stacklevel + 1)
+        if damage:
+            warnings.warn(DamagedDatasetWarning(_damage_message(self.path, damage), damage),
+                          stacklevel=stacklevel + 1)
 
 
 def _read_truth(path: Path, f: h5py.File, n: int, truncated: bool) -> dict[str, Any] | None:
@@ -729,39 +1113,82 @@ def _read_truth(path: Path, f: h5py.File, n: int, truncated: bool) -> dict[str, 
                                          f"(length mismatch)")
             truth[k] = a[:n].astype(np.float64, copy=False)
     if "targets" in g:
-        table = {k: ds[()] for k, ds in g["targets"].items()}
+        table = {k: _member(path, g["targets"], k)[()] for k in g["targets"]}
         for k in TARGET_STR_COLUMNS:
             if k in table:
                 table[k] = np.array([v.decode() if isinstance(v, bytes) else str(v) for v in table[k]], dtype=object)
         truth["targets"] = targets_from_table(table)
     if "scene" in g.attrs:
-        truth["scene"] = scene_from_json(_attr_to_python(g.attrs["scene"]))
+        try:
+            truth["scene"] = scene_from_json(_attr_to_python(g.attrs["scene"]))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise DatasetDamagedError(f"{path} is damaged: /truth attribute scene is not valid JSON ({exc})") from exc
     if "flight" in g:
-        truth["flight"] = {k: ds[()] for k, ds in g["flight"].items()}
+        truth["flight"] = {k: _member(path, g["flight"], k)[()] for k in g["flight"]}
     return truth
 
 
+def _member(path: Path, group: h5py.Group, name: str) -> h5py.Dataset:
+    """Dataset `name` of `group` (KeyError/OSError from HDF5 if its header is unreadable; h5py's items() hides it)."""
+    obj = group[name]
+    if not isinstance(obj, h5py.Dataset):
+        raise DatasetFormatError(f"{path}: {group.name}/{name} is not a dataset")
+    return obj
+
+
+def _truth_or_none(path: Path, f: h5py.File, state: _FileState, n: int, short: bool,
+                   stacklevel: int) -> dict[str, Any] | None:
+    """`_read_truth`, or None with a DamagedDatasetWarning when /truth is damaged or lies beyond a truncation."""
+    try:
+        with _reading(path, state, "/truth"):
+            if state.truncated and "truth" in f:
+                beyond: list[str] = []
+                f["truth"].visititems(lambda name, obj: beyond.append(name) if isinstance(obj, h5py.Dataset)
+                                      and _rows_on_disk(obj, len(obj) if obj.ndim else 1, state.size)
+                                      < (len(obj) if obj.ndim else 1) else None)
+                if beyond:
+                    raise DatasetTruncatedError(_truncation(path, state, f"/truth/{beyond[0]} lies beyond the cut"))
+            return _read_truth(path, f, n, short)
+    except DatasetDamagedError as exc:
+        warnings.warn(DamagedDatasetWarning(f"/truth left out (no scoring against it): {exc}"),
+                      stacklevel=stacklevel + 1)
+        return None
+
+
 def read_dataset(path: str | Path, *, with_truth: bool = True, with_raw: bool = True) -> ScanRecords:
-    """Read and validate a gprsar dataset; rows beyond n_scans_complete are dropped with a warning."""
+    """Read and validate a gprsar dataset; rows beyond n_scans_complete are dropped with a warning.
+
+    Damage: a truncated file gives the rows inside it (DamagedDatasetWarning) or DatasetTruncatedError; corrupt
+    metadata raises DatasetDamagedError; rows of chunks that fail their checksum are flagged or left out
+    (DamagedDatasetWarning naming them); /truth that cannot be read intact is left out with a warning.
+    """
     path = Path(path)
-    with _open_for_read(path) as f:
-        layout = _Layout(path, f, with_raw=with_raw)
+    f, state = _open_for_read(path)
+    with f:
+        layout = _Layout(path, f, state, with_raw=with_raw)
         n = layout.n_complete
-        truncated = n < layout.n_rows or layout.writer_open
-        if n < layout.n_rows:
-            warnings.warn(f"{path}: {layout.n_rows - n} row(s) beyond n_scans_complete = {n} were ignored "
-                          f"(the writer stopped mid-chunk)", IncompleteDatasetWarning, stacklevel=2)
-        truth = _read_truth(path, f, n, truncated) if with_truth else None
-        return layout.records(0, n, truth)
+        short = n < layout.n_rows or layout.writer_open or state.truncated
+        if layout.n_counted < layout.n_rows:
+            warnings.warn(f"{path}: {layout.n_rows - layout.n_counted} row(s) beyond n_scans_complete = "
+                          f"{layout.n_counted} were ignored (the writer stopped mid-chunk)", IncompleteDatasetWarning,
+                          stacklevel=2)
+        truth = _truth_or_none(path, f, state, n, short, stacklevel=2) if with_truth else None
+        rec, damage = layout.records(0, n, truth)
+    layout.warn(damage, stacklevel=2)
+    return rec
 
 
 def read_truth(path: str | Path) -> dict[str, Any] | None:
     """The dataset's /truth (targets, scene, flight, true positions of the complete rows) without the A-scans."""
     path = Path(path)
-    with _open_for_read(path) as f:
-        layout = _Layout(path, f, with_raw=False)
+    f, state = _open_for_read(path)
+    with f:
+        layout = _Layout(path, f, state, with_raw=False)
         n = layout.n_complete
-        return _read_truth(path, f, n, n < layout.n_rows or layout.writer_open)
+        truth = _truth_or_none(path, f, state, n, n < layout.n_rows or layout.writer_open or state.truncated,
+                               stacklevel=2)
+    layout.warn([], stacklevel=2)
+    return truth
 
 
 @dataclasses.dataclass(frozen=True)
@@ -777,14 +1204,19 @@ class ScanPositions:
 
 
 def read_scan_positions(path: str | Path) -> ScanPositions:
-    """Positions, flags, channel and sweep of a dataset's complete rows, validated like read_dataset, no samples."""
+    """Positions, flags, channel and sweep of a dataset's complete rows, validated like read_dataset, no samples.
+
+    Rows of a chunk of these datasets that fails its checksum are left out (DamagedDatasetWarning); the samples
+    are not read, so their damage is not seen here.
+    """
     path = Path(path)
-    with _open_for_read(path) as f:
-        layout = _Layout(path, f, with_raw=False)
-        n = layout.n_complete
-        arrays = {k: layout.ds[k][:n].astype(_SCAN_SPEC[k][0], copy=False)
-                  for k in ("tx_pos", "rx_pos", "flags", "channel", "sweep") if k in layout.ds}
-        return ScanPositions(sweep=arrays.pop("sweep", None), attrs=dict(layout.attrs), **arrays)
+    f, state = _open_for_read(path)
+    with f:
+        layout = _Layout(path, f, state, with_raw=False)
+        names = [k for k in ("tx_pos", "rx_pos", "flags", "channel", "sweep") if k in layout.ds]
+        arrays, _, damage = layout.read(names, 0, layout.n_complete)
+    layout.warn(damage, stacklevel=2)
+    return ScanPositions(sweep=arrays.pop("sweep", None), attrs=dict(layout.attrs), **arrays)
 
 
 class DatasetReader:
@@ -800,18 +1232,24 @@ class DatasetReader:
         self.writer_open = True  # until a poll has seen the file closed
 
     def poll(self) -> ScanRecords | None:
-        """Re-open the file and return the complete rows not yet returned (None if none are new)."""
-        with _open_for_read(self.path) as f:
-            layout = _Layout(self.path, f, with_raw=self.with_raw)
-            self.writer_open = layout.writer_open
+        """Re-open the file and return the complete rows not yet returned (None if none are new).
+
+        Damaged rows are flagged or left out as in read_dataset (DamagedDatasetWarning); a truncated file is read
+        as far as it goes and counts as closed (nothing can be appended to it any more).
+        """
+        f, state = _open_for_read(self.path)
+        with f:
+            layout = _Layout(self.path, f, state, with_raw=self.with_raw)
+            self.writer_open = layout.writer_open and not state.truncated
             if self.next_row > layout.n_complete:
                 raise ValueError(f"{self.path}: start row {self.next_row} is beyond the {layout.n_complete} "
                                  f"complete rows")
             if layout.n_complete == self.next_row:
                 return None
-            rec = layout.records(self.next_row, layout.n_complete, None)
-        self.next_row += rec.n_scans
-        return rec
+            rec, damage = layout.records(self.next_row, layout.n_complete, None)
+        self.next_row = layout.n_complete
+        layout.warn(damage, stacklevel=2)
+        return rec if rec.n_scans else None
 
 
 def iter_chunks(path: str | Path, start_row: int = 0, *, poll_s: float = 0.2, idle_timeout_s: float | None = 30.0,
@@ -819,7 +1257,8 @@ def iter_chunks(path: str | Path, start_row: int = 0, *, poll_s: float = 0.2, id
     """Yield new complete rows of a dataset being written until its writer closes it.
 
     Polls every `poll_s` seconds; raises TimeoutError after `idle_timeout_s` seconds without new rows while the
-    writer still holds the file (None waits forever). A file that cannot be opened yet (being created) is retried.
+    writer still holds the file (None waits forever). A file that cannot be opened yet (being created) is retried;
+    a damaged or truncated file raises at once (DatasetDamagedError / DatasetTruncatedError).
     """
     reader = DatasetReader(path, start_row, with_raw=with_raw)
     last_new = _time.monotonic()
