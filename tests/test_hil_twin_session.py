@@ -44,16 +44,22 @@ def test_products_and_counters(session):
     d = read_dataset(out / "dataset.h5")
     assert set(np.unique(d.sweep)) == set(range(15)) and np.all(F.position_quality(d.flags) == F.POS_RTK_FIXED)
     assert report["live"]["sweeps_imaged"] == 15 and any("detection at" in x for x in lines)
-    print(json.dumps({"targets": [(t["id"], t["pscr_db"]["psm"]) for t in report["targets"]],
+    print(json.dumps({"targets": [(t["id"], t["pscr_db"]["psm"], t["true_positions_pscr_db"])
+                                  for t in report["targets"]],
                       "detection": report["detection"], "georeference_rms_mm": [v * 1e3 for v in ge["rms_m"]]}))
 
 
-def test_targets_imaged(session):
+def test_targets_imaged_within_1_db_of_perfect_positions(session):
     s, out, report, _ = session
     pscr = {t["id"]: t["pscr_db"]["psm"] for t in report["targets"]}
+    perfect = {t["id"]: t["true_positions_pscr_db"] for t in report["targets"]}
     assert all(np.isfinite(v) for v in pscr.values())
     assert report["detection"]["pd"] >= 0.5
     assert pscr["a"] > 10.0 and pscr["b"] > 10.0  # the AT mine and the cans stand out as they do offline
+    # the same flight and samples imaged with the twin's true antenna positions: the bench's geo-referencing
+    # (clock map, telemetry pose, lever arms) costs less than 1 dB on every target
+    for k in pscr:
+        assert abs(pscr[k] - perfect[k]) <= 1.0, (k, pscr[k], perfect[k])
 
 
 def test_replay_gives_the_recorded_dataset(session, tmp_path):

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import bisect
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -79,6 +80,8 @@ class BenchRecorder:
         self._trigger_t: dict[int, float] = {}  # CAMERA_TRIGGER seq -> vehicle time [s]
         self._pairs_used = 0
         self._pending: list[AScanFrame] = []
+        self._arrival: dict[int, float] = {}  # id(frame) -> bench monotonic time it arrived [s]
+        self.last_arrival: dict[int, float] = {}  # sweep -> arrival time of its newest frame written [s]
         self._last_radar_t = -np.inf
         self._t_stream = [-np.inf, -np.inf]  # vehicle time of the newest position, attitude sample [s]
         self._t_latest = -np.inf  # the older of the two: frames up to it can be placed [s]
@@ -137,6 +140,7 @@ class BenchRecorder:
         if frame.step == 0:
             self._cycle_ts.setdefault(int(frame.cycle), frame.timestamp_us * 1e-6)
         self._pending.append(frame)
+        self._arrival[id(frame)] = time.monotonic()
         self._last_radar_t = max(self._last_radar_t, frame.timestamp_us * 1e-6)
 
     @property
@@ -198,6 +202,7 @@ class BenchRecorder:
             return 0
         frames = [f for f, r in zip(self._pending, ready) if r]
         self._pending = [f for f, r in zip(self._pending, ready) if not r]
+        arrived = np.array([self._arrival.pop(id(f), np.nan) for f in frames])
         t = ts[ready]
         sweep, direction = self._sweep_at(t)
         labels = sweep[np.argsort(t, kind="stable")]  # in acquisition order, off-sweep frames included
@@ -207,7 +212,7 @@ class BenchRecorder:
             self._sweeps_closed(labels, final)
             return 0
         frames = [f for f, o in zip(frames, on) if o]
-        t, sweep, direction = t[on], sweep[on], direction[on]
+        t, sweep, direction, arrived = t[on], sweep[on], direction[on], arrived[on]
         ch = np.array([self._row[(f.tx, f.rx)] for f in frames], dtype=np.int16)
         placed = place_scans(t, ch, self.geometry, self.track, ref_lever_body=self.ref_lever_body)
         missing = np.any(~np.isfinite(placed.tx_pos), axis=1) | np.any(~np.isfinite(placed.attitude), axis=1)
@@ -224,6 +229,8 @@ class BenchRecorder:
         for k in np.unique(sweep):
             sel = sweep == k
             self.counters.by_sweep[int(k)] = self.counters.by_sweep.get(int(k), 0) + int(np.sum(sel))
+            self.last_arrival[int(k)] = float(np.nanmax(np.append(arrived[sel], self.last_arrival.get(int(k),
+                                                                                                  -np.inf))))
             if self.on_sweep_done is not None:
                 self._rows.setdefault(int(k), []).append(
                     {"samples": samples[sel], "time": t[sel], "channel": ch[sel], "tx_pos": tx[sel],

@@ -86,6 +86,8 @@ def write_bench_report(s: Scenario, out: Path, session: dict[str, Any], summary:
                else ""),
               f"Live imaging: {report['live']['sweeps_imaged']} sweeps, mean update "
               f"{report['live']['update_s_mean'] if report['live']['update_s_mean'] is not None else float('nan'):.2f} s, "
-              f"{report['live']['detections_announced']} detections announced.", ""]
+              f"{report['live']['detections_announced']} detections announced; a sweep's last frame to its image "
+              f"updated: median {report['live'].get('frame_to_image_s_median') or float('nan'):.2f} s, max "
+              f"{report['live'].get('frame_to_image_s_max') or float('nan'):.2f} s.", ""]
     (out / "report.md").write_text("\n".join(lines), encoding="utf-8")
     return report

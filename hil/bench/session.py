@@ -124,7 +124,9 @@ class _LiveView:
         self.detection = cc.detection_config(s)
         self.announce = announce
         self.seen: list[np.ndarray] = []
-        self.latency_s: list[float] = []
+        self.latency_s: list[float] = []  # image update time per sweep [s]
+        self.end_to_end_s: list[float] = []  # a sweep's last frame arriving -> its image updated [s]
+        self.last_arrival: dict[int, float] = {}  # set by the session: the recorder's per-sweep arrivals
         self.rec = None
         if rerun:
             from scenarios.rerun_recording import RerunRecorder
@@ -159,6 +161,8 @@ class _LiveView:
         img = self.imager.add_sweep(records)
         dets = detect(img, self.detection)
         self.latency_s.append(time.perf_counter() - t0)
+        if k in self.last_arrival:
+            self.end_to_end_s.append(time.monotonic() - self.last_arrival[k])
         new = []
         for d in dets:
             p = np.array([d.x, d.y, d.z])
@@ -232,6 +236,8 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
         sampling = (s.radar.dt, s.radar.t0, s.radar.f_min, s.radar.f_max)
         recorder = BenchRecorder(writer, geometry, sweeps=sweeps, origin_enu=origin_enu, on_sweep_done=live.sweep if live else None,
                                  sampling=sampling)
+        if live is not None:
+            live.last_arrival = recorder.last_arrival
 
         def on_msg(m: Any) -> None:
             with lock:
@@ -314,6 +320,9 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
             "link": {"gaps": len(link.gaps), "counters": dataclasses.asdict(link.counters)},
             "live": {"sweeps_imaged": len(live.latency_s) if live else 0,
                      "update_s_mean": float(np.mean(live.latency_s)) if live and live.latency_s else None,
+                     "frame_to_image_s_median": float(np.median(live.end_to_end_s))
+                     if live and live.end_to_end_s else None,
+                     "frame_to_image_s_max": float(np.max(live.end_to_end_s)) if live and live.end_to_end_s else None,
                      "detections_announced": len(live.seen) if live else 0},
         }
     finally:
