@@ -24,6 +24,7 @@ import numpy as np
 from gprsar.chain.pipeline import ChainConfig, run_chain
 from gprsar.config.scene_schema import load_targets_file
 from gprsar.detect import Detection, DetectionConfig, detect
+from gprsar.geodesy import GEO_ATTRS
 from gprsar.io.dataset import read_dataset
 from gprsar.io.image import write_image
 from gprsar.io.json_values import json_safe
@@ -108,7 +109,8 @@ def process_dataset(dataset_path: str | Path, out_dir: str | Path, *, chain: Map
     write_image(out / "image.h5", res.images, primary, chain_config=dataclasses.asdict(cfg),
                 attrs={"h_ref": res.h_ref, "dataset": str(path), "eps_r": cfg.eps_r, "method": cfg.method,
                        "detection_json": json.dumps(dataclasses.asdict(detection)),
-                       "scoring_json": json.dumps(dataclasses.asdict(scoring))})
+                       "scoring_json": json.dumps(dataclasses.asdict(scoring)),
+                       **{k: records.attrs[k] for k in GEO_ATTRS if k in records.attrs}})
     dets: list[Detection] = detect(img, detection)
     _write_json(out / "detections.json", [d.to_dict() for d in dets])
     summary: dict[str, Any] = {

@@ -23,6 +23,7 @@ from rich.console import Console
 
 from gprsar.io import flags as F
 from gprsar.io.dataset import DatasetWriter
+from gprsar.io.export import export_run
 from gprsar.io.image import read_image
 from gprsar.io.json_values import json_safe
 from gprsar.radar.array_presets import ArrayGeometry, array_preset
@@ -83,8 +84,11 @@ def survey_plan(s: Scenario, geometry: ArrayGeometry, mass_kg: float) -> SurveyP
 def dataset_header(s: Scenario, geometry: ArrayGeometry, scheme: str, creator: str) -> dict[str, Any]:
     """DatasetWriter keyword arguments of a scenario's dataset: the array tables, the radar sampling, attributes."""
     r = s.radar
+    from gprsar.geodesy import GeoPoint, GeoReference
+
     attrs = {"scenario": s.name, "seed": s.seed, "scheme": scheme, "area": list(s.area.bounds), "creator": creator,
-             "array": geometry.name}
+             "array": geometry.name,
+             **GeoReference(GeoPoint(s.flight.home_lat, s.flight.home_lon, s.flight.home_alt)).to_attrs()}
     return dict(channels=geometry.channels, tx_offset_body=geometry.tx_offset_body,
                 rx_offset_body=geometry.rx_offset_body, dt=r.dt, t0=r.t0, f_min=r.f_min, f_max=r.f_max,
                 n_samples=r.n_samples, attrs=attrs)
@@ -176,6 +180,7 @@ def run_scenario(s: Scenario, out: str | Path, *, method: str | None = None, sho
     flown = fly_and_record(s, run, timer)
     with timer.stage("process+detect+score"):
         summary = process_scenario_dataset(s, run.dataset_h5, run.path, method=method)
+        export_run(run.path, ("geojson",))  # detections.geojson: the detections on a map
     with timer.stage("coverage"):
         cov, counts, cells = coverage_of_dataset(s, run.dataset_h5)
     realism, plan, log, tl = flown["realism"], flown["plan"], flown["log"], flown["timeline"]

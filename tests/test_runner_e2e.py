@@ -45,7 +45,7 @@ def test_report_validates_and_holds_every_section(tiny_run):
 def test_run_writes_every_output_file(tiny_run):
     out, _ = tiny_run
     for name in ("report.json", "report.md", "dataset.h5", "image.h5", "recording.rrd", "detections.json",
-                 "metrics.json", "flight_log.npz", "trigger_timeline.npz"):
+                 "detections.geojson", "metrics.json", "flight_log.npz", "trigger_timeline.npz"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     figs = out / "figures"
     for name in ("path.png", "flight_profile.png", "samples_per_cell.png", "horizontal_cuts.png", "vertical_cut.png", "detections.png",
@@ -76,6 +76,48 @@ def test_metal_target_focuses_and_is_found(tiny_run):
     img = read_image(out / "image.h5")
     i, j, k = np.unravel_index(np.argmax(img.data), img.data.shape)
     assert abs(img.x[i] - 0.5) <= 0.15 and abs(img.y[j] - 1.0) <= 0.15  # the metal disk is the brightest
+
+
+def test_run_is_anchored_on_the_earth_and_every_export_places_the_metal_disk(tiny_run, tmp_path):
+    import pyproj
+    import rasterio
+    import segyio
+
+    from gprsar.geodesy import GeoReference
+    from gprsar.io.export import FORMATS, export_run
+
+    out, report = tiny_run
+    s = load_scenario(TINY)
+    with h5py.File(out / "dataset.h5") as f:
+        ref = GeoReference.from_attrs(dict(f.attrs))
+    assert ref is not None and ref.home.lat_deg == s.flight.home_lat and ref.crs == "local-tm"
+    assert GeoReference.from_attrs(read_image(out / "image.h5").meta) == ref  # process_dataset carries it over
+    h = ref.home
+    enu = (f"+proj=pipeline +step +inv +proj=topocentric +ellps=WGS84 +lat_0={h.lat_deg} +lon_0={h.lon_deg} "
+           f"+h_0={h.alt_m} +step +inv +proj=cart +ellps=WGS84")  # PROJ's own ENU, independent of pymap3d
+    enu_to_utm = pyproj.Transformer.from_pipeline(enu + " +step +proj=utm +zone=30 +ellps=WGS84")
+    enu_to_ll = pyproj.Transformer.from_pipeline(enu + " +step +proj=longlat +ellps=WGS84")
+    dets = json.loads((out / "detections.json").read_text())
+    feats = json.loads((out / "detections.geojson").read_text())["features"]  # written by the run itself
+    assert len(feats) == len(dets) >= 1
+    for d, f in zip(dets, feats):
+        lon, lat, _ = enu_to_ll.transform(d["x"], d["y"], d["z"])
+        assert np.hypot((f["geometry"]["coordinates"][0] - lon) * 84.5e3,
+                        (f["geometry"]["coordinates"][1] - lat) * 111.0e3) < 0.01
+    files = export_run(out, FORMATS, tmp_path, crs="utm")
+    m = s.scene.targets[0]
+    img = read_image(out / "image.h5")
+    e, n, _ = enu_to_utm.transform(m.x, m.y, -m.depth)
+    with rasterio.open(tmp_path / "depth_slices.tif") as ds:
+        col, row = ~ds.transform @ (e, n)  # the disk's pixel, from PROJ's UTM of its true position
+        dx = img.x[1] - img.x[0]
+        assert abs(img.x[0] - dx / 2 + col * dx - m.x) < 0.01
+        assert abs(img.y[-1] + dx / 2 - row * dx - m.y) < 0.01
+    with segyio.open(tmp_path / "bscans_ch00.sgy", ignore_geometry=True) as f:
+        assert f.bin[segyio.BinField.Interval] == round(s.radar.dt * 1e12)
+    rec = read_dataset(out / "dataset.h5", with_truth=False)
+    assert sum(segyio.open(p, ignore_geometry=True).tracecount for p in files if p.suffix == ".sgy") == rec.n_scans
+    assert (tmp_path / "image.vti").stat().st_size > 0 and (tmp_path / "detections.kml").is_file()
 
 
 def test_processing_the_runs_dataset_with_its_recorded_config_gives_its_image(tiny_run, tmp_path):
