@@ -1,0 +1,144 @@
+"""Convert a recording made by another GPR system into the gprsar dataset (`gprtwin convert`).
+
+Frame until the dataset carries a CRS: positions are local ENU about the first fix (z up, relative to the
+first fix's height), `source_crs` (e.g. "EPSG:32613") and `enu_origin` (the first fix in that CRS: x/y/z
+[m], or lon/lat [deg] + alt [m] for geodetic fixes) are root attributes. Without positions the line runs along
++y from 0 at its first trace (distance from the file's own step/odometer), x = z = 0. TX/RX sit half the
+antenna separation behind / ahead of the midpoint along the track. Samples are the traces as recorded
+(`preprocessing` attribute "none"): the chain's early stages run on them afterwards.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from gprsar.io import flags as fl
+from gprsar.io.dataset import write_dataset
+from gprsar.io.formats.common import FormatError, GprLine
+from gprsar.io.formats.positions import Positions, align, read_positions, to_enu
+from gprsar.io.records import ScanRecords
+
+logger = logging.getLogger(__name__)
+
+CREATOR = "gprtwin convert 1"
+
+
+def _readers() -> dict[str, Callable[[Path], GprLine]]:
+    """File suffix (lower case) -> reader."""
+    from gprsar.io.formats.gprmax_out import read_gprmax
+    from gprsar.io.formats.gssi_dzt import read_dzt
+    from gprsar.io.formats.mala_rd3 import read_rd3
+    from gprsar.io.formats.pulseekko_dt1 import read_dt1
+    from gprsar.io.formats.segy import read_segy
+
+    return {".dzt": read_dzt, ".dt1": read_dt1, ".rd3": read_rd3, ".rd7": read_rd3, ".rad": lambda p: read_rd3(
+        p.with_suffix(".rd3") if p.with_suffix(".rd3").is_file() else p.with_suffix(".rd7")),
+        ".sgy": read_segy, ".segy": read_segy, ".out": read_gprmax}
+
+
+def read_line(path: str | Path) -> GprLine:
+    """Read any supported recording (by suffix; a directory = gprMax .out files); FormatError if unknown."""
+    p = Path(path)
+    if p.is_dir():
+        from gprsar.io.formats.gprmax_out import read_gprmax
+
+        return read_gprmax(p)
+    readers = _readers()
+    if p.suffix.lower() not in readers:
+        raise FormatError(f"{p}: unknown GPR format {p.suffix!r} (known: {', '.join(sorted(readers))})")
+    return readers[p.suffix.lower()](p)
+
+
+def _storable(v: Any) -> bool:
+    """Whether a header value can be a dataset root attribute."""
+    if isinstance(v, (str, bool, int, float, np.generic)):
+        return True
+    return isinstance(v, np.ndarray) and v.ndim == 1 and v.size > 0 and v.dtype.kind in "biuf"
+
+
+def _band(line: GprLine) -> tuple[float, float]:
+    """Processing band [Hz]: fc/4 .. 2 fc (below 0.9 Nyquist), or 0 .. 0.4/dt when fc is unknown."""
+    nyq = 0.5 / line.dt
+    if line.frequency > 0:
+        return line.frequency / 4, min(2 * line.frequency, 0.9 * nyq)
+    return 0.0, 0.8 * nyq
+
+
+def to_records(line: GprLine, positions: Positions | None = None, crs: str | None = None,
+               lag_s: float | None = None) -> ScanRecords:
+    """The dataset form of a line (positions aligned to the traces when given; frame as in the module doc)."""
+    n = line.n_traces
+    attrs: dict[str, Any] = {k: v for k, v in line.header.items() if _storable(v)}
+    attrs.update(creator=CREATOR, source_format=line.source_format, preprocessing="none (traces as recorded)",
+                 position_frame="local ENU about the first fix (z relative to it); along-line +y without fixes",
+                 antenna_frequency_hz=float(line.frequency))
+    if line.start_utc is not None:
+        attrs["time_origin_utc"] = float(line.start_utc)  # /scans/time is seconds after this POSIX time
+    if len(line.marks):
+        attrs["marks"] = line.marks.astype(np.int64)
+    quality = np.full(n, fl.POS_RTK_FIXED, dtype=np.uint8)
+    interp = np.zeros(n, dtype=bool)
+    mid: np.ndarray | None = None
+    if positions is not None:
+        mid, q, interp = align(positions, n, line.time, line.start_utc, lag_s)
+        quality = q.astype(np.uint8)
+        _, origin = to_enu(positions)
+        attrs.update(positions_source=Path(positions.source).name, enu_origin=origin.astype(np.float64),
+                     enu_origin_geodetic=bool(positions.geodetic), gnss_lag_s=float(positions.lag_s),
+                     gnss_lag_source=positions.lag_source)
+    elif line.fixes is not None and len(line.fixes["trace"]) >= 2:  # GSSI DZG: fixes tagged with trace numbers
+        f = line.fixes
+        pos = Positions(t=None, xyz=np.stack([f["lon"], f["lat"], np.nan_to_num(f["alt"])], axis=1),
+                        geodetic=True, source=str(line.header.get("gssi_dzg", "DZG")))
+        enu, origin = to_enu(pos)
+        k = np.arange(n)
+        mid = np.stack([np.interp(k, f["trace"], enu[:, i]) for i in range(3)], axis=1)
+        quality = fl.position_quality(np.where(f["quality"] == 4, 0, np.where(f["quality"] == 5, 1, 2))
+                                      [np.clip(np.searchsorted(f["trace"], k), 0, len(k) - 1) % len(f["trace"])])
+        attrs.update(positions_source=pos.source, enu_origin=origin, enu_origin_geodetic=True)
+    elif line.positions_enu is not None:
+        pos = Positions(t=None, xyz=line.positions_enu, geodetic=False, source=line.source_format)
+        mid, origin = to_enu(pos)
+        attrs.update(positions_source="trace headers", enu_origin=origin, enu_origin_geodetic=False)
+    else:
+        attrs["positions_source"] = "trace spacing of the file (distance along +y)"
+    if crs:
+        attrs["source_crs"] = crs if ":" in crs else f"EPSG:{crs}"
+    if line.tx_xyz is not None and line.rx_xyz is not None and mid is None:
+        tx, rx = line.tx_xyz.astype(np.float64), line.rx_xyz.astype(np.float64)
+        attrs["positions_source"] = "model coordinates"
+    else:
+        if mid is None:
+            mid = np.stack([np.zeros(n), line.distance, np.zeros(n)], axis=1)
+            along = np.tile([0.0, 1.0, 0.0], (n, 1))
+        else:
+            d = np.gradient(mid[:, :2], axis=0) if n > 1 else np.array([[0.0, 1.0]])
+            norm = np.linalg.norm(d, axis=1, keepdims=True)
+            d = np.where(norm > 1e-9, d / np.maximum(norm, 1e-12), [0.0, 1.0])
+            along = np.concatenate([d, np.zeros((n, 1))], axis=1)
+        half = (line.antenna_separation / 2)[:, None]
+        tx, rx = mid - half * along, mid + half * along
+    sep = float(np.median(line.antenna_separation))
+    flags = quality | np.where(interp, fl.POSITION_INTERPOLATED, 0).astype(np.uint8)
+    f_min, f_max = _band(line)
+    return ScanRecords(samples=line.samples, time=line.time, channel=np.zeros(n, dtype=np.int16), tx_pos=tx,
+                       rx_pos=rx, flags=flags.astype(np.uint8), channels=np.array([[0, 0]], dtype=np.int16),
+                       tx_offset_body=np.array([[-sep / 2, 0.0, 0.0]]), rx_offset_body=np.array([[sep / 2, 0.0, 0.0]]),
+                       dt=line.dt, t0=line.t0, f_min=f_min, f_max=f_max, attrs=attrs)
+
+
+def convert(input_path: str | Path, output: str | Path, positions: str | Path | None = None,
+            crs: str | None = None, lag_s: float | None = None) -> ScanRecords:
+    """Read `input_path` (and a positions file), write the gprsar dataset `output`; returns what was written."""
+    line = read_line(input_path)
+    pos = read_positions(positions) if positions is not None else None
+    rec = to_records(line, pos, crs, lag_s)
+    rec.attrs["source_file"] = Path(input_path).name
+    write_dataset(output, rec)
+    logger.info("%s -> %s: %d traces x %d samples (%s)", input_path, output, rec.n_scans, rec.samples.shape[1],
+                line.source_format)
+    return rec
