@@ -173,3 +173,15 @@ def test_gssi_with_dzg_positions(tmp_path: Path) -> None:
     mid = (r.tx_pos + r.rx_pos) / 2
     assert mid[1000, 1] == pytest.approx(10 * 0.001 / 60 * 111132.0, rel=0.01)  # ~18.5 m north
     assert np.all(r.flags & 3 == 0)  # GGA quality 4 = RTK fixed
+
+
+def test_quirk_readdzt_cuts_rh_zero_samples_unless_zero_given(tmp_path: Path) -> None:
+    import readgssi.dzt as dzt
+
+    raw = bytearray((FIELD / "GSSI/FILE____032.DZT").read_bytes())
+    raw[8:10] = (128).to_bytes(2, "little")  # rh_zero = 0x80, as 8-bit files carry
+    p = tmp_path / "Z.DZT"
+    p.write_bytes(bytes(raw))
+    _, data, _ = dzt.readdzt(str(p))  # readgssi default: rh_zero samples sliced off every trace
+    assert data[0].shape == (512 - 128, 1040)
+    assert read_dzt(p).samples.shape == (1040, 512)  # ours: zero=[0]*4, all samples kept

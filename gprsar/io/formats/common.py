@@ -51,6 +51,8 @@ class GprLine:
             a = np.asarray(getattr(self, name), dtype=np.float64)
             if a.shape != (n,):
                 raise FormatError(f"{self.source_format}: {name} has shape {a.shape}, expected ({n},)")
+            if not np.all(np.isfinite(a)):
+                raise FormatError(f"{self.source_format}: non-finite {name} values in the file's headers")
             setattr(self, name, a)
         self.samples = s.astype(np.float32, copy=False)
 

@@ -89,7 +89,8 @@ def to_records(line: GprLine, positions: Positions | None = None, crs: str | Non
         _, origin = to_enu(positions)
         attrs.update(positions_source=Path(positions.source).name, enu_origin=origin.astype(np.float64),
                      enu_origin_geodetic=bool(positions.geodetic), gnss_lag_s=float(positions.lag_s),
-                     gnss_lag_source=positions.lag_source)
+                     gnss_lag_source=positions.lag_source,
+                     gnss_lag_applied_s=float(positions.extra.get("lag_applied_s", 0.0)))
     elif line.fixes is not None and len(line.fixes["trace"]) >= 2:  # GSSI DZG: fixes tagged with trace numbers
         f = line.fixes
         pos = Positions(t=None, xyz=np.stack([f["lon"], f["lat"], np.nan_to_num(f["alt"])], axis=1),
@@ -138,7 +139,10 @@ def convert(input_path: str | Path, output: str | Path, positions: str | Path | 
     pos = read_positions(positions) if positions is not None else None
     rec = to_records(line, pos, crs, lag_s)
     rec.attrs["source_file"] = Path(input_path).name
-    write_dataset(output, rec)
+    try:
+        write_dataset(output, rec)
+    except ValueError as exc:  # the writer's checks (finite times, positions ...) on what the file held
+        raise FormatError(f"{input_path}: cannot be written as a gprsar dataset: {exc}") from exc
     logger.info("%s -> %s: %d traces x %d samples (%s)", input_path, output, rec.n_scans, rec.samples.shape[1],
                 line.source_format)
     return rec

@@ -19,6 +19,7 @@ from __future__ import annotations
 import importlib
 import logging
 import math
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -106,7 +107,8 @@ def read_dzt(path: str | Path, channel: int = 0) -> GprLine:
     try:
         with stdout_to_log(logger):
             header, data, _ = dzt.readdzt(str(p), zero=[0, 0, 0, 0], verbose=False)
-    except (ValueError, IndexError, KeyError, TypeError, UnicodeDecodeError, OSError, ZeroDivisionError) as exc:
+    except (ValueError, IndexError, KeyError, TypeError, UnicodeDecodeError, OSError, ZeroDivisionError,
+            struct.error) as exc:
         raise FormatError(f"{p}: readgssi cannot read it as DZT ({type(exc).__name__}: {exc})") from exc
     finally:
         dzt.readdzg = original

@@ -46,6 +46,8 @@ def read_rd3(path: str | Path) -> GprLine:
     """A MALÅ .rd3/.rd7 file with its .rad header (same name) as a GprLine; FormatError if bad."""
     p = check_file(path, "MALA RD3")
     rp = next((q for q in (p.with_suffix(".rad"), p.with_suffix(".RAD")) if q.is_file()), p.with_suffix(".rad"))
+    if not rp.is_file():
+        raise FileNotFoundError(2, f"no MALA .rad header beside {p.name} (it holds the sampling)", str(rp))
     rad = read_rad(rp)
     ns = int(_f(rad, "SAMPLES", rp))
     fs = _f(rad, "FREQUENCY", rp) * 1e6

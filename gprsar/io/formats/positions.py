@@ -10,9 +10,12 @@ Sources (`read_positions`):
 
 GNSS lag (`estimate_gnss_lag`): the method of pymavlink's `tools/mavgpslag.py` (ArduPilot): for each candidate
 lag, integrate the earth-frame IMU acceleration between consecutive GNSS velocity epochs and compare with the
-GNSS velocity change; the lag with the smallest mean horizontal error wins. A fix stamped at t describes the
-antenna at t - lag. From a DataFlash log with IMU and ATT it is estimated; otherwise the GPS_DELAY_MS /
-GPS1_DELAY_MS parameter of the log is used when present, else 0 (the user may give `lag_s`).
+GNSS velocity change; the lag with the smallest mean horizontal error wins (here vectorised, IMU steps up to
+0.5 s). From a DataFlash log with IMU and ATT it is estimated; otherwise the GPS_DELAY_MS / GPS1_DELAY_MS
+(ArduPilot) or EKF2_GPS_DELAY (PX4) parameter of the log is used, else 0; `lag_s` (--gnss-lag) overrides.
+It is removed only from receive-time stamps (tlog GPS_RAW_INT time_usec, DataFlash TimeUS without GPS week,
+ULog `timestamp`): a fix received at t describes the antenna at t - lag. Stamps that are the GNSS epoch
+itself (DataFlash GWk/GMS, ULog time_utc_usec, table times) are used as they are; the lag is still recorded.
 
 Frame: positions go to a local ENU frame about the first fix (pymap3d geodetic2enu for lat/lon; a plain shift
 for projected coordinates, whose grid convergence is not removed here), z relative to the first fix.
@@ -46,7 +49,8 @@ class Positions:
     geodetic: bool  # True: xyz columns are lon [deg], lat [deg], alt [m]
     utc: bool = False  # True: t is POSIX UTC
     quality: np.ndarray | None = None  # int [M] 0 RTK fixed, 1 RTK float, 2 other (gprsar.io.flags values)
-    lag_s: float = 0.0  # GNSS lag applied by `align` [s]
+    lag_s: float = 0.0  # GNSS lag [s]: a fix stamped at t (receive time) describes the antenna at t - lag
+    epoch_time: bool = True  # t is the GNSS solution epoch itself (GPS week/ms, ULog time_utc_usec): no lag to remove
     lag_source: str = "none"
     source: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
@@ -157,9 +161,9 @@ def _read_mavlink(p: Path) -> Positions:
         raise FormatError(f"{p}: log cannot be parsed ({type(exc).__name__}: {exc})") from exc
     if gps:
         a = np.array(gps, dtype=np.float64)
-        utc = bool(np.median(a[:, 0]) > 1e9)
-        pos = Positions(t=a[:, 0] if utc else a[:, 1], xyz=a[:, 2:5], geodetic=True, utc=utc or not dataflash,
-                        quality=_fix_quality(a[:, 5]), source=str(p))
+        utc = bool(np.median(a[:, 0]) > 1e9)  # DataFlash: GWk/GMS set; tlog: time_usec is UNIX time
+        pos = Positions(t=a[:, 0] if utc else a[:, 1], xyz=a[:, 2:5], geodetic=True, utc=utc,
+                        quality=_fix_quality(a[:, 5]), source=str(p), epoch_time=dataflash and utc)
         if dataflash and len(imu) > 10 and len(att) > 10:
             vel = np.stack([a[:, 6] * np.cos(np.radians(a[:, 7])), a[:, 6] * np.sin(np.radians(a[:, 7]))], axis=1)
             pos.lag_s = estimate_gnss_lag(a[:, 1], vel, *_earth_accel(np.array(imu), np.array(att)))
@@ -201,7 +205,8 @@ def _read_ulog(p: Path) -> Positions:
     utc = bool(np.all(tu[ok] > 1e15))
     t = tu * 1e-6 if utc else np.asarray(d["timestamp"], dtype=np.float64) * 1e-6
     xyz = np.stack([lon, lat, alt], axis=1).astype(np.float64)[ok]
-    pos = Positions(t=t[ok], xyz=xyz, geodetic=True, utc=utc, quality=_fix_quality(fix[ok]), source=str(p))
+    pos = Positions(t=t[ok], xyz=xyz, geodetic=True, utc=utc, quality=_fix_quality(fix[ok]), source=str(p),
+                    epoch_time=utc)
     delay = ulog.initial_parameters.get("EKF2_GPS_DELAY")
     if delay is not None:
         pos.lag_s, pos.lag_source = float(delay) * 1e-3, "parameter EKF2_GPS_DELAY"
@@ -264,9 +269,11 @@ def align(pos: Positions, n_traces: int, trace_time: np.ndarray, start_utc: floa
         k = np.linspace(0.0, 1.0, n_traces) if n_traces > 1 else np.zeros(1)
         out = np.stack([np.interp(k, u, enu[:, i]) for i in range(3)], axis=1)
         return out, np.zeros(n_traces, dtype=np.int64), np.full(n_traces, len(enu) != n_traces)
-    lag = pos.lag_s if lag_s is None else float(lag_s)
-    pos.lag_s = lag
-    t_fix = pos.t - lag  # a fix stamped at t describes the antenna at t - lag
+    if lag_s is not None:
+        pos.lag_s, pos.lag_source = float(lag_s), "given"
+    lag = pos.lag_s if (lag_s is not None or not pos.epoch_time) else 0.0
+    pos.extra["lag_applied_s"] = lag
+    t_fix = pos.t - lag  # a fix received at t describes the antenna at t - lag (epoch stamps need no shift)
     tt = np.asarray(trace_time, dtype=np.float64)
     if pos.utc and start_utc is not None:
         tt = tt + start_utc

@@ -64,6 +64,8 @@ def read_dt1(path: str | Path, hd_path: str | Path | None = None) -> GprLine:
     p = check_file(path, "pulseEKKO DT1")
     hp = Path(hd_path) if hd_path is not None else next(
         (q for q in (p.with_suffix(".HD"), p.with_suffix(".hd")) if q.is_file()), p.with_suffix(".HD"))
+    if not hp.is_file():
+        raise FileNotFoundError(2, f"no pulseEKKO .HD header beside {p.name} (it holds the sampling)", str(hp))
     hd = read_hd(hp)
     n_hd = int(_num(hd, "NUMBER OF TRACES", hp))
     ns = int(_num(hd, "NUMBER OF PTS/TRC", hp))
@@ -112,7 +114,7 @@ def read_dt1(path: str | Path, hd_path: str | Path | None = None) -> GprLine:
     tod = th[:, 23].astype(np.float64)
     time = tod - tod[0] if np.all(np.isfinite(tod)) else np.zeros(n)
     start_utc = None
-    if "_date" in hd:
+    if "_date" in hd and np.isfinite(tod[0]):
         try:
             day = _dt.datetime.strptime(hd["_date"], "%Y-%m-%d").replace(tzinfo=_dt.timezone.utc)
             start_utc = day.timestamp() + float(tod[0])  # the logger's clock; UTC assumed
