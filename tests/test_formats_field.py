@@ -76,6 +76,9 @@ def test_pulseekko_common_offset_header_and_utm_positions(comoffs) -> None:
     mid = (comoffs.tx_pos + comoffs.rx_pos) / 2
     assert mid[0] == pytest.approx([0, 0, 0], abs=1e-6)
     assert mid[-1] == pytest.approx(pos.xyz[-1] - pos.xyz[0], abs=1e-6)
+    # the GPS track is as long as the header's line (530 steps of 2 ft = 323.1 m): feet read as feet
+    track = float(np.sum(np.hypot(*np.diff(pos.xyz[:, :2], axis=0).T)))
+    assert track == pytest.approx(530 * 2 * FT, rel=0.06), track  # measured 338.1 m (+4.6 %, GPS jitter)
 
 
 def test_pulseekko_warr_header(warr) -> None:

@@ -17,6 +17,9 @@ from gprsar.io.formats.positions import Positions, align, estimate_gnss_lag, rea
 from scenarios.cli import main
 
 RNG = np.random.default_rng(17)
+FIELD = next((p for p in (Path(__file__).resolve().parents[1] / "shared/data/field",
+                          Path(__file__).resolve().parents[2] / "shared/data/field", Path("/work/shared/data/field"))
+              if p.is_dir()), Path("/nonexistent"))
 
 
 def _mala(tmp: Path, n: int = 40, ns: int = 256) -> Path:
@@ -155,7 +158,7 @@ def test_malformed_files_give_clear_errors(tmp_path: Path, suffix: str, content:
 def test_truncated_dzt_and_dt1_header_mismatch(tmp_path: Path) -> None:
     from gprsar.io.formats.gssi_dzt import read_dzt
 
-    field = Path("/work/shared/data/field")
+    field = FIELD
     if not field.is_dir():
         pytest.skip("field data absent")
     raw = (field / "GSSI/FILE____032.DZT").read_bytes()
@@ -190,7 +193,7 @@ def test_positions_dataclass_rejects_empty() -> None:
     ("g.DZT", "GSSI/FILE____032.DZT", None), ("w.DT1", "SnS/WARR/XLINE00.DT1", "SnS/WARR/XLINE00.HD")])
 def test_fuzzed_field_files_raise_only_format_errors(tmp_path: Path, name: str, source: str,
                                                      header: str | None) -> None:
-    field = Path("/work/shared/data/field")
+    field = FIELD
     if not field.is_dir():
         pytest.skip("field data absent")
     if header:
@@ -280,7 +283,7 @@ def test_dataflash_bin_gnss_lag_estimated_like_mavgpslag(tmp_path: Path) -> None
 
 
 def test_cli_convert_field_line_with_positions(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    field = Path("/work/shared/data/field/SnS/ComOffs")
+    field = FIELD / "SnS/ComOffs"
     if not field.is_dir():
         pytest.skip("field data absent")
     out = tmp_path / "co.h5"

@@ -98,8 +98,9 @@ def to_records(line: GprLine, positions: Positions | None = None, crs: str | Non
         enu, origin = to_enu(pos)
         k = np.arange(n)
         mid = np.stack([np.interp(k, f["trace"], enu[:, i]) for i in range(3)], axis=1)
-        quality = fl.position_quality(np.where(f["quality"] == 4, 0, np.where(f["quality"] == 5, 1, 2))
-                                      [np.clip(np.searchsorted(f["trace"], k), 0, len(k) - 1) % len(f["trace"])])
+        gga = np.where(f["quality"] == 4, fl.POS_RTK_FIXED, np.where(f["quality"] == 5, fl.POS_RTK_FLOAT,
+                                                                       fl.POS_NONE))  # NMEA GGA fix quality
+        quality = gga[np.clip(np.searchsorted(f["trace"], k), 0, len(f["trace"]) - 1)].astype(np.uint8)
         attrs.update(positions_source=pos.source, enu_origin=origin, enu_origin_geodetic=True)
     elif line.positions_enu is not None:
         pos = Positions(t=None, xyz=line.positions_enu, geodetic=False, source=line.source_format)
