@@ -64,7 +64,8 @@ def test_pulseekko_common_offset_header_and_utm_positions(comoffs) -> None:
     assert comoffs.samples.shape == (531, 1500) and a["pulseekko_traces"] == 531
     assert a["pulseekko_time_window_s"] == pytest.approx(1200e-9) and comoffs.dt == pytest.approx(800e-12)
     assert a["pulseekko_frequency_hz"] == 50e6 and a["pulseekko_position_units"] == "ft"
-    assert a["pulseekko_step_m"] == pytest.approx(2 * FT) and a["pulseekko_antenna_separation_m"] == pytest.approx(3 * FT)
+    assert a["pulseekko_step_m"] == pytest.approx(2 * FT)
+    assert a["pulseekko_antenna_separation_m"] == pytest.approx(3 * FT)
     assert a["pulseekko_system"].startswith("Data Collected with pE PRO") and a["pulseekko_survey_mode"] == "Reflection"
     assert np.linalg.norm(comoffs.rx_pos - comoffs.tx_pos, axis=1) == pytest.approx(3 * FT, abs=1e-9)
     assert comoffs.t0 == pytest.approx(-(3.18 - 1) * 800e-12)  # TIMEZERO AT POINT 3.18 (1-based)

@@ -212,27 +212,47 @@ def test_fuzzed_field_files_raise_only_format_errors(tmp_path: Path, name: str, 
         assert rec.n_scans >= 1 and np.isfinite(rec.dt)
 
 
-def _ulog_msg(t: str, payload: bytes) -> bytes: return struct.pack("<HB", len(payload), ord(t)) + payload
-def _write_ulog(path: Path, n: int = 40) -> None:
-    """A minimal PX4 ULog: flag bits, one GPS topic (RTK fixed, UTC), EKF2_GPS_DELAY = 110 ms."""
+def _ulog_msg(t: str, payload: bytes) -> bytes:
+    """One ULog message: size, type letter, payload."""
+    return struct.pack("<HB", len(payload), ord(t)) + payload
+
+
+def _write_ulog(path: Path, n: int = 40, new_names: bool = False) -> None:
+    """A minimal PX4 ULog: flag bits, one GPS topic (RTK fixed, UTC), EKF2_GPS_DELAY = 110 ms.
+
+    new_names: PX4 >= 1.14 field names (latitude_deg, longitude_deg, altitude_msl_m as float64) instead of
+    lat/lon [1e-7 deg] and alt [mm] as int32."""
     out = b"ULog\x01\x12\x35" + bytes([1]) + struct.pack("<Q", 0)
     out += _ulog_msg("B", bytes(16) + struct.pack("<3Q", 0, 0, 0))
-    fmt = b"vehicle_gps_position:uint64_t timestamp;uint64_t time_utc_usec;int32_t lat;int32_t lon;int32_t alt;uint8_t fix_type;"
-    out += _ulog_msg("F", fmt)
+    if new_names:
+        fields, pack = "double latitude_deg;double longitude_deg;double altitude_msl_m;", "<QQdddB"
+    else:
+        fields, pack = "int32_t lat;int32_t lon;int32_t alt;", "<QQiiiB"
+    out += _ulog_msg("F", f"vehicle_gps_position:uint64_t timestamp;uint64_t time_utc_usec;{fields}"
+                          "uint8_t fix_type;".encode())
     key = b"float EKF2_GPS_DELAY"
     out += _ulog_msg("P", bytes([len(key)]) + key + struct.pack("<f", 110.0))
     out += _ulog_msg("A", struct.pack("<BH", 0, 1) + b"vehicle_gps_position")
     for i in range(n):
-        out += _ulog_msg("D", struct.pack("<H", 1) + struct.pack("<QQiiiB", 1_000_000 + i * 200_000, 1_600_000_000_000_000 + i * 200_000,
-                                                          int((45 + i * 1e-6) * 1e7), 70_000_000, 100_000, 6))
-    open(path, "wb").write(out)
+        lat = 45 + i * 1e-6
+        vals = (lat, 7.0, 100.0) if new_names else (int(round(lat * 1e7)), 70_000_000, 100_000)
+        out += _ulog_msg("D", struct.pack("<H", 1) + struct.pack(pack, 1_000_000 + i * 200_000,
+                                                               1_600_000_000_000_000 + i * 200_000, *vals, 6))
+    path.write_bytes(out)
 
 
-_DF_HEAD = b"\xa3\x95"
+_DF_HEAD = b"\xa3\x95"  # DataFlash message header bytes
+_DF_STRUCT = {"N": "16s", "L": "i", "e": "i", "n": "4s", "Z": "64s"}  # DataFlash format letters -> struct
+
+
 def _df_fmt(typ: int, name: str, fmt: str, cols: str) -> bytes:
-    length = 3 + struct.calcsize("<" + fmt.replace("N", "16s").replace("L", "i").replace("e", "i").replace("n", "4s").replace("Z", "64s"))
-    return _DF_HEAD + bytes([0x80]) + struct.pack("<BB4s16s64s", typ, length, name.encode(), fmt.encode(), cols.encode())
-def _write_bin(path: Path, lag: float = 0.2, T: float = 30.0) -> None:
+    """A DataFlash FMT message defining message `typ`."""
+    length = 3 + struct.calcsize("<" + "".join(_DF_STRUCT.get(c, c) for c in fmt))
+    return _DF_HEAD + bytes([0x80]) + struct.pack("<BB4s16s64s", typ, length, name.encode(), fmt.encode(),
+                                                   cols.encode())
+
+
+def _write_bin(path: Path, lag: float = 0.2, duration: float = 30.0) -> None:
     """A minimal ArduPilot DataFlash log: 400 Hz IMU, level ATT, 5 Hz GPS received `lag` s late, GPS_DELAY_MS."""
     out = _df_fmt(0x80, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns")
     out += _df_fmt(130, "GPS", "QBBIHLLefff", "TimeUS,I,Status,GMS,GWk,Lat,Lng,Alt,Spd,GCrs,VZ")
@@ -241,14 +261,15 @@ def _write_bin(path: Path, lag: float = 0.2, T: float = 30.0) -> None:
     out += _df_fmt(133, "PARM", "QNf", "TimeUS,Name,Value")
     out += _DF_HEAD + bytes([133]) + struct.pack("<Q16sf", 1000, b"GPS_DELAY_MS", 220.0)
     dt = 0.0025
-    t = np.arange(0.0, T, dt)
-    acc = np.stack([np.sin(2 * np.pi * 0.4 * t) * 3, np.cos(2 * np.pi * 0.25 * t) * 2], axis=1)
+    t = np.arange(0.0, duration, dt)
+    acc = np.stack([np.sin(2 * np.pi * 0.4 * t) * 3, np.cos(2 * np.pi * 0.25 * t) * 2], axis=1)  # N, E [m/s^2]
     vel = np.cumsum(acc, axis=0) * dt + [2.0, 0.0]
     pos = np.cumsum(vel, axis=0) * dt
     recs = []
-    for i in range(0, len(t), 1):
+    for i in range(len(t)):
         us = int(1e6 + t[i] * 1e6)
-        recs.append((us, _DF_HEAD + bytes([131]) + struct.pack("<QBffffff", us, 0, 0, 0, 0, acc[i, 0], acc[i, 1], -9.81)))
+        recs.append((us, _DF_HEAD + bytes([131]) + struct.pack("<QBffffff", us, 0, 0, 0, 0, acc[i, 0], acc[i, 1],
+                                                                -9.81)))
         if i % 40 == 0:
             recs.append((us, _DF_HEAD + bytes([132]) + struct.pack("<Qfff", us, 0.0, 0.0, 0.0)))
     for k in range(80, len(t), 80):  # 5 Hz GPS, received `lag` after the epoch it describes
@@ -256,15 +277,17 @@ def _write_bin(path: Path, lag: float = 0.2, T: float = 30.0) -> None:
         gms = 200_000_000 + int(t[k] * 1000)
         lat = 45.0 + pos[k, 0] / 111132.0
         lon = 7.0 + pos[k, 1] / (111320.0 * np.cos(np.radians(45)))
-        spd = float(np.hypot(*vel[k])); crs = float(np.degrees(np.arctan2(vel[k, 1], vel[k, 0])) % 360)
-        recs.append((us, _DF_HEAD + bytes([130]) + struct.pack("<QBBIHiiifff", us, 0, 6, gms, 2200, int(lat * 1e7), int(lon * 1e7), 10000, spd, crs, 0.0)))
+        spd = float(np.hypot(*vel[k]))
+        crs = float(np.degrees(np.arctan2(vel[k, 1], vel[k, 0])) % 360)
+        recs.append((us, _DF_HEAD + bytes([130]) + struct.pack("<QBBIHiiifff", us, 0, 6, gms, 2200, int(lat * 1e7),
+                                                                int(lon * 1e7), 10000, spd, crs, 0.0)))
     recs.sort(key=lambda r: r[0])
-    out += b"".join(r[1] for r in recs)
-    open(path, "wb").write(out)
+    path.write_bytes(out + b"".join(r[1] for r in recs))
 
 
-def test_ulog_positions_utc_epoch_and_delay_parameter(tmp_path: Path) -> None:
-    _write_ulog(tmp_path / "f.ulg")
+@pytest.mark.parametrize("new_names", [False, True])
+def test_ulog_positions_utc_epoch_and_delay_parameter(tmp_path: Path, new_names: bool) -> None:
+    _write_ulog(tmp_path / "f.ulg", new_names=new_names)  # PX4 < 1.14 and >= 1.14 field names
     pos = read_positions(tmp_path / "f.ulg")
     assert pos.utc and pos.epoch_time and len(pos.t) == 40 and pos.t[0] == pytest.approx(1.6e9)
     assert pos.xyz[-1] == pytest.approx([7.0, 45.0 + 39e-6, 100.0]) and np.all(pos.quality == 0)

@@ -50,7 +50,8 @@ def read_gprmax(path: str | Path, component: str = "Ez", rx: int = 1) -> GprLine
                 src_pos += [np.asarray(sp, dtype=np.float64)] * a.shape[1]
                 steps = (np.asarray(f.attrs.get("srcsteps", np.zeros(3)), dtype=np.float64),
                          np.asarray(f.attrs.get("rxsteps", np.zeros(3)), dtype=np.float64))
-                attrs = {"gprmax_version": str(f.attrs.get("gprMax", "")), "gprmax_title": str(f.attrs.get("Title", "")),
+                attrs = {"gprmax_version": str(f.attrs.get("gprMax", "")),
+                         "gprmax_title": str(f.attrs.get("Title", "")),
                          "gprmax_iterations": int(f.attrs.get("Iterations", a.shape[0])), "gprmax_component": component}
         except OSError as exc:
             raise FormatError(f"{fp}: not an HDF5 gprMax output file ({exc})") from exc
