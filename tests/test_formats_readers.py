@@ -101,6 +101,8 @@ def test_csv_positions_time_aligned_with_lag(tmp_path: Path) -> None:
     assert not interp.any()
     with pytest.raises(FormatError, match="do not cover"):
         align(pos, 2, np.array([0.0, 100.0]), start_utc=t[0])
+    spread, _, _ = align(pos, 3, np.zeros(3), start_utc=None)  # traces without times (SEG-Y, gprMax)
+    assert spread[:, 1] == pytest.approx([0.0, (t[-1] - t[0]) / 2, t[-1] - t[0]], abs=0.05)
 
 
 def _tlog(path: Path, n: int = 50) -> None:

@@ -3,7 +3,8 @@
 Sources (`read_positions`):
 - `.csv` / `.xyz` / `.txt`: columns x y [z] (projected, e.g. UTM easting/northing/elevation [m]) or, with a
   header row naming them, `t`/`time` [s, POSIX or line-relative], `lat`/`lon` [deg], `alt` [m], `x`/`y`/`z` [m].
-  A table without times is spread evenly over the traces (first row = first trace, last = last), as GPRPy does.
+  A table without times (or traces without times: SEG-Y, gprMax) is spread evenly over the traces (first row =
+  first trace, last = last), as GPRPy does.
 - MAVLink `.tlog` (GPS_RAW_INT, else GLOBAL_POSITION_INT) and ArduPilot DataFlash `.bin` (GPS) through
   pymavlink's `mavutil.mavlink_connection`; PX4 `.ulg` (`vehicle_gps_position` / `sensor_gps`) through pyulog.
   Fix times are UTC when the log gives GPS time (GPS_RAW_INT/ULog `time_utc_usec`, DataFlash GWk/GMS).
@@ -264,7 +265,10 @@ def align(pos: Positions, n_traces: int, trace_time: np.ndarray, start_utc: floa
     """(ENU [N, 3] m about the first fix, quality [N], interpolated [N] bool) at the traces' times."""
     enu, _ = to_enu(pos)
     q = pos.quality if pos.quality is not None else np.zeros(len(enu), dtype=np.int64)
-    if pos.t is None:  # a table without times: spread evenly along the traces (GPRPy's approach)
+    no_trace_times = n_traces > 1 and float(np.ptp(np.asarray(trace_time, dtype=np.float64))) == 0.0
+    if no_trace_times and pos.t is not None:
+        logger.warning("%s: the traces carry no times (SEG-Y / gprMax): fixes spread evenly over them", pos.source)
+    if pos.t is None or no_trace_times:  # no times to align on: spread evenly along the traces (as GPRPy)
         u = np.linspace(0.0, 1.0, len(enu)) if len(enu) > 1 else np.zeros(1)
         k = np.linspace(0.0, 1.0, n_traces) if n_traces > 1 else np.zeros(1)
         out = np.stack([np.interp(k, u, enu[:, i]) for i in range(3)], axis=1)
