@@ -7,9 +7,6 @@ new boot's clock has passed the old one's, so only the behind-the-silence rule o
 from __future__ import annotations
 
 import math
-import select
-import socket
-import threading
 import time
 from collections.abc import Callable
 
@@ -18,6 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from hil.mavlink.link import LinkState, VehicleLink
 from hil.mavlink.telemetry import TelemetryCapture
+from tests.fault_relays import CuttableRelay
 from tests.twin_helpers import HOME, make_twin
 from tests.udp_ports import free_udp_port
 
@@ -129,57 +127,6 @@ def test_twin_restarted_on_the_same_port_mid_flight():
         v1.close()
         if v2 is not None:
             v2.close()
-
-
-class CuttableRelay:
-    """A UDP relay on 127.0.0.1 between the bench (udpin port) and the vehicle, like a radio link that can drop.
-
-    Vehicle -> relay -> bench and bench -> relay -> vehicle while up; both directions dropped while cut. It reads
-    the vehicle's ATTITUDE time_boot_ms even while cut (what the vehicle's clock says at the moment)."""
-
-    def __init__(self, bench_port: int, vehicle_port: int) -> None:
-        """Bind a free port (self.port: where the vehicle streams to)."""
-        self.bench = ("127.0.0.1", bench_port)
-        self.vehicle = ("127.0.0.1", vehicle_port)
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.port = self.sock.getsockname()[1]
-        self.up = True
-        self.vehicle_boot_ms: int | None = None
-        self.dropped = 0
-        self._mav = M.MAVLink(None)
-        self._mav.robust_parsing = True
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="relay", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            r, _, _ = select.select([self.sock], [], [], 0.05)
-            if not r:
-                continue
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except OSError:
-                continue
-            from_vehicle = addr == self.vehicle
-            if from_vehicle:
-                for m in self._mav.parse_buffer(data) or []:
-                    if m.get_type() == "ATTITUDE":
-                        self.vehicle_boot_ms = m.time_boot_ms
-            if not self.up:
-                self.dropped += 1
-                continue
-            try:
-                self.sock.sendto(data, self.bench if from_vehicle else self.vehicle)
-            except OSError:
-                pass
-
-    def close(self) -> None:
-        """Stop the thread and close the socket."""
-        self._stop.set()
-        self._thread.join(2.0)
-        self.sock.close()
 
 
 def test_twin_reboots_while_the_radio_is_down_until_its_clock_passed_the_old_one():

@@ -13,6 +13,14 @@ the twin standing in for both (`make hil-twin`, hil.bench.twin_session). What it
    LiveImager (PSM image, CFAR detections announced; recording.rrd for the Rerun viewer);
 6. stop the radar, place the last frames, close the dataset; process and score it with the scenario's
    [processing] and [scoring] settings (image.h5, detections.json, summary.json), write bench.json.
+
+Faults it rides through (tests/test_hil_bench_faults.py): a telemetry gap (the MAVLink link is declared lost
+after `link_loss_timeout_s` and reopened; the frames acquired meanwhile are written flagged LINK_GAP | POS_NONE
+with zero positions, nothing invented); damaged bytes on the radar line (dropped and counted by the parser,
+every intact frame kept); a radar that goes silent (idle timeouts counted); a radar port that fails and comes
+back (reopened every `radar_reconnect_s`, the stream restarted if the radar stopped). bench.tlog and radar.bin
+are flushed about once a second and dataset.h5 after every chunk, so a killed bench loses at most the last
+second of them and the chunk being written.
 """
 
 from __future__ import annotations
@@ -25,7 +33,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 from pymavlink import mavutil
@@ -41,9 +49,9 @@ from hil.mavlink.link import VehicleLink
 from hil.mavlink.mission_upload import MissionClient
 from hil.mavlink.preflight import Limits, SurveyArea, ensure_safe
 from hil.mavlink.telemetry import TelemetryCapture
-from hil.radar.client import RadarClient
+from hil.radar.client import RadarClient, RadarNak, RadarTimeout
 from hil.radar.frame_format import AScanFrame, encode
-from hil.radar.serial_link import SerialLink
+from hil.radar.serial_link import LinkError, SerialLink
 from hil.radar.settings import settings_for_preset
 from scenarios.model import Scenario
 
@@ -71,6 +79,13 @@ class BenchConfig:
     live_imaging: bool = True
     rerun: bool = True
     radar_drain_s: float = 120.0  # longest wait after landing for the radar's last frames [s wall]
+    radar_drain_idle_s: float = 10.0  # ... ended early when no frame came for this long [s wall]
+    link_loss_timeout_s: float = 3.0  # no vehicle message for this long: MAVLink link lost, reopened [s wall]
+    # the vehicle's boot clock runs while it is silent (hardware); False for a twin whose clock may pause (the twin
+    # holds its simulation back for its virtual radar): then only a clock going backwards counts as a reboot
+    vehicle_clock_runs_in_gaps: bool = True
+    radar_reconnect_s: float | None = 0.5  # radar port failed: reopen it this often [s wall]; None: fail
+    flush_s: float = 1.0  # bench.tlog and radar.bin flushed at least this often [s wall]
 
 
 def mission_of(s: Scenario):
@@ -196,7 +211,8 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
 
     header = dataset_header(s, geometry, plan.scheme, "gprsar-twin bench (HIL)")
     t_start = time.monotonic()
-    link = VehicleLink(cfg.mavlink_url, loss_timeout=3.0)
+    link = VehicleLink(cfg.mavlink_url, loss_timeout=cfg.link_loss_timeout_s,
+                       clock_runs_in_gaps=cfg.vehicle_clock_runs_in_gaps)
     link.start()
     radar_link = None
     tel = None
@@ -241,20 +257,32 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
             link.add_callback(name, on_msg)
 
         radar_link = SerialLink(cfg.radar_port, cfg.radar_baud)
-        client = RadarClient(radar_link, ack_timeout=1.0, retries=3)
+        client = RadarClient(radar_link, ack_timeout=1.0, retries=3, reconnect_interval=cfg.radar_reconnect_s)
         client.configure(settings_for_preset(s.radar.array, s.radar))
         capture = open(out / "radar.bin", "wb")
+
+        def take(frames: Iterable[AScanFrame]) -> None:
+            """Frames into radar.bin (the wire format) and the recorder."""
+            for f in frames:
+                if isinstance(f, AScanFrame):
+                    capture.write(encode(f, f.seq))
+                    with lock:
+                        recorder.on_frame(f)
 
         def radar_loop() -> None:
             try:
                 client.start()
+                next_flush = time.monotonic() + cfg.flush_s
                 while not stop.is_set():
-                    for f in client.frames(idle_timeout=0.5, duration=0.5):
-                        if isinstance(f, AScanFrame):
-                            capture.write(encode(f, f.seq))
-                            with lock:
-                                recorder.on_frame(f)
-                client.stop()
+                    take(client.frames(idle_timeout=0.5, duration=0.5))
+                    if time.monotonic() >= next_flush:
+                        capture.flush()  # a killed bench keeps radar.bin up to the last second
+                        next_flush = time.monotonic() + cfg.flush_s
+                try:
+                    client.stop()
+                except (LinkError, RadarTimeout, RadarNak) as e:  # the port may be down right then: the flight is over
+                    logger.warning("radar STOP not acknowledged: %s", e)
+                take(client.frames(idle_timeout=0.2, duration=2.0))  # those sent before STOP took effect
             except BaseException as e:  # noqa: BLE001 - reported by the session
                 radar_error.append(e)
                 logger.exception("radar link failed")
@@ -267,6 +295,7 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
         _command(link, MAV.MAV_CMD_DO_SET_MODE, 1, 4, 4)  # AUTO.MISSION
         announce(f"armed, flying the {plan.scheme} survey ({len(sweeps)} sweeps, ~{flight_s:.0f} s planned)")
         armed_seen, t_end = False, time.monotonic() + cfg.flight_timeout_s
+        next_flush = time.monotonic() + cfg.flush_s
         while True:
             if radar_error:
                 raise BenchError(f"radar link failed: {radar_error[0]}")
@@ -278,18 +307,24 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
                     break
             with lock:
                 recorder.flush()
+            if time.monotonic() >= next_flush and tel.tlog is not None:
+                tel.tlog.flush()  # a killed bench keeps bench.tlog up to the last second
+                next_flush = time.monotonic() + cfg.flush_s
             if time.monotonic() > t_end:
                 raise BenchError(f"the flight did not end within {cfg.flight_timeout_s:.0f} s")
         # the radar may be behind the vehicle (synthesis or a slow line): take its frames up to the landing
         with lock:
             t_landed = recorder.latest_telemetry_t
-        t_wait, last_n = time.monotonic() + cfg.radar_drain_s, -1
+        t_wait, last_n, t_last_new = time.monotonic() + cfg.radar_drain_s, -1, time.monotonic()
         while time.monotonic() < t_wait:
             with lock:
                 recorder.flush()
                 behind = recorder.latest_frame_vehicle_t < t_landed
                 n = recorder.counters.frames
-            if not behind or (n == last_n and not radar_thread.is_alive()):
+            if n != last_n:
+                t_last_new = time.monotonic()
+            if not behind or (n == last_n and (not radar_thread.is_alive()
+                                               or time.monotonic() - t_last_new > cfg.radar_drain_idle_s)):
                 break
             last_n = n
             time.sleep(0.5)
@@ -311,7 +346,10 @@ def run_session(cfg: BenchConfig, announce: Callable[[str], None] = print) -> di
             "clock_map": dataclasses.asdict(recorder.clock) if recorder.clock else None,
             "radar_client": client.counters.as_dict(),
             "radar_parser": dataclasses.asdict(radar_link.parser.counters),
-            "link": {"gaps": len(link.gaps), "counters": dataclasses.asdict(link.counters)},
+            "radar_link": radar_link.counters.as_dict(),
+            "link": {"gaps": len(link.gaps), "counters": dataclasses.asdict(link.counters),
+                     "gap_s": [g.duration for g in link.gaps],
+                     "events": [{"kind": e.kind, "t_s": e.t - t_start, "detail": e.detail} for e in link.events]},
             "live": {"sweeps_imaged": len(live.latency_s) if live else 0,
                      "update_s_mean": float(np.mean(live.latency_s)) if live and live.latency_s else None,
                      "detections_announced": len(live.seen) if live else 0},

@@ -4,7 +4,10 @@
 opened with `serial.serial_for_url`), an already-open file descriptor (e.g. a pty master, wrapped by `FdSerial`,
 a pyserial port on that fd) or a pyserial port object. Reads use a short fixed pyserial timeout and every
 `receive` returns by its deadline; a partial frame with no byte for `frame_timeout` seconds is abandoned.
-Both the host (`RadarClient`) and the device side (`RadarDevice`) use it.
+Both the host (`RadarClient`) and the device side (`RadarDevice`) use it. A port that failed (a USB-serial
+adapter unplugged or reset: reads and writes raise LinkError) can be opened again by the same name with
+`reopen()`; the stream parser and the counters carry on across it (the frames lost meanwhile show as a
+sequence gap).
 """
 
 from __future__ import annotations
@@ -94,6 +97,8 @@ class LinkCounters:
     bytes_sent: int = 0  # [B]
     bytes_received: int = 0  # [B]
     partial_timeouts: int = 0  # partial frames abandoned: no byte for frame_timeout
+    reopens: int = 0  # successful reopen() calls (port closed and opened again)
+    reopen_failures: int = 0  # reopen() calls that could not open the port (not there yet)
 
     def as_dict(self) -> dict[str, int]:
         """The counters as a plain dict."""
@@ -106,15 +111,20 @@ class SerialLink:
     def __init__(self, port: str | int | serial.SerialBase, baud: int = DEFAULT_BAUD, *,
                  frame_timeout: float = 0.2, write_timeout: float = 1.0, max_body: int = DEFAULT_MAX_BODY,
                  seq_bits: int = 32, first_seq: int = 0) -> None:
+        self._spec = port  # what reopen() opens again
+        self._write_timeout = float(write_timeout)
         self.port = open_port(port, baud, write_timeout)
-        if self.port.timeout is None or self.port.timeout > POLL_INTERVAL:
-            self.port.timeout = POLL_INTERVAL  # never block longer than one poll interval
+        self._bound_timeout()
         self.frame_timeout = float(frame_timeout)
         self.parser = StreamParser(max_body=max_body, seq_bits=seq_bits)
         self.counters = LinkCounters()
         self._seq = int(first_seq) % SEQ_MODULUS
         self._last_rx = time.monotonic()
         self._write_lock = threading.Lock()
+
+    def _bound_timeout(self) -> None:
+        if self.port.timeout is None or self.port.timeout > POLL_INTERVAL:
+            self.port.timeout = POLL_INTERVAL  # never block longer than one poll interval
 
     @property
     def baud(self) -> int:
@@ -181,6 +191,28 @@ class SerialLink:
                 msgs = []
             if msgs or now >= deadline:
                 return msgs
+
+    def reopen(self) -> None:
+        """Close the port and open it again by the name (or fd, or port object) it was opened with, at the same
+        baud rate; raise LinkError if it cannot be opened (yet). The parser keeps its state and counters: a
+        partial frame from before is abandoned after frame_timeout as usual, lost frames count as a gap."""
+        baud = self.baud
+        self.close()
+        try:
+            if isinstance(self._spec, serial.SerialBase):
+                self._spec.open()
+                port = self._spec
+            else:
+                port = open_port(self._spec, baud, self._write_timeout)
+        except (serial.SerialException, OSError, ValueError) as e:
+            self.counters.reopen_failures += 1
+            raise LinkError(f"reopen of {self._spec!r} failed: {e}") from e
+        with self._write_lock:
+            self.port = port
+        self._bound_timeout()
+        self._last_rx = time.monotonic()
+        self.counters.reopens += 1
+        logger.info("serial port %r reopened", self._spec)
 
     def close(self) -> None:
         """Close the port."""
