@@ -550,8 +550,6 @@ def test_killed_bench_leaves_readable_recordings(killed_run):
         "twin_exited_after_s": k["twin_exit_s"], "orphan_cleaned": k["orphan_cleaned"]})
 
 
-@pytest.mark.xfail(reason="the twin child does not watch its parent (needs PR_SET_PDEATHSIG in TwinProcess or a "
-                          "parent watchdog in hil.twin); the test ends the orphan itself", strict=False)
 def test_twin_does_not_outlive_the_killed_bench(killed_run):
     assert killed_run["twin_pid"] is not None, "the twin child was not found"
     assert killed_run["twin_exited"], "the twin was still running 5 s after its parent was killed"

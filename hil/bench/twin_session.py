@@ -42,7 +42,7 @@ class TwinProcess:
         """scenario: library name or .toml path; start_timeout_s [s] (a cold numba cache compiles first)."""
         self.api_port = api_port or _free_udp_port()
         cmd = [sys.executable, "-m", "hil.twin", "--scenario", scenario, "--speedup", str(speedup), "--radar",
-               "--api-port", str(self.api_port), "--gcs-port", "0"] + (["--seed", str(seed)] if seed is not None
+               "--api-port", str(self.api_port), "--gcs-port", "0", "--parent-pid", str(os.getpid())] + (["--seed", str(seed)] if seed is not None
                                                                        else []) \
             + (["--radar-truth", radar_truth] if radar_truth else [])
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
@@ -158,7 +158,9 @@ def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: floa
     twin = TwinProcess(scenario_ref, speedup=speedup, seed=s.seed, radar_truth=str(out / "radar_truth.npz"))
     announce(f"twin vehicle on udp 127.0.0.1:{twin.api_port}, virtual radar on {twin.radar_path}")
     try:
-        session = run_session(BenchConfig(s, f"udpin:127.0.0.1:{twin.api_port}", twin.radar_path, out), announce)
+        # the twin's clock pauses while its virtual radar holds the simulation back: no reboot rule on gaps
+        session = run_session(BenchConfig(s, f"udpin:127.0.0.1:{twin.api_port}", twin.radar_path, out,
+                                          vehicle_clock_runs_in_gaps=False), announce)
     finally:
         rc = twin.stop()
         (out / "twin.log").write_text("\n".join(twin.lines) + "\n", encoding="utf-8")

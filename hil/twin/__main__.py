@@ -6,9 +6,12 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import signal
 import sys
-from typing import Sequence
+import threading
+import time
+from typing import Callable, Sequence
 
 from gprsar.geodesy import GeoPoint
 from hil.twin.build import build_twin
@@ -31,8 +34,18 @@ def build_parser() -> argparse.ArgumentParser:
                    "antenna positions) on a pseudo-terminal, whose path is printed (hil/PROTOCOL.md)")
     p.add_argument("--radar-truth", default=None, help="with --radar: write the true antenna positions of every "
                    "A-scan sent to this .npz on exit (for the bench's geo-referencing error)")
+    p.add_argument("--parent-pid", type=int, default=None, help="stop when this process (the bench that started "
+                   "the twin) is gone, so a killed bench leaves no twin behind")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
+
+
+def _watch_parent(pid: int, stop: Callable[[], None], period_s: float = 0.5) -> None:
+    """Call stop() once the parent is no longer `pid` (it died: the twin was re-parented)."""
+    while os.getppid() == pid:
+        time.sleep(period_s)
+    logging.getLogger(__name__).warning("parent %d is gone: stopping the twin", pid)
+    stop()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -85,6 +98,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
+    if args.parent_pid is not None:
+        threading.Thread(target=_watch_parent, args=(args.parent_pid, v.stop), name="parent-watch",
+                         daemon=True).start()
     try:
         v.run()
     finally:
