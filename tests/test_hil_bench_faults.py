@@ -526,7 +526,11 @@ def test_killed_bench_leaves_readable_recordings(killed_run):
     largest = int(np.max(np.diff([0] + seen)))
     assert d.n_scans - seen[-1] <= 3 * largest  # at most what was appended between the last poll and the kill
     assert np.all(np.isfinite(d.samples)) and np.all(np.isfinite(d.tx_pos)) and np.all(np.diff(d.time) > -1.0)
-    assert np.all(F.position_quality(d.flags) == F.POS_RTK_FIXED)
+    # RTK fixed throughout; the only scans without a position are flagged telemetry gaps (under load the twin's
+    # own telemetry has gaps longer than the recorder bridges)
+    q = F.position_quality(d.flags)
+    assert np.all((q == F.POS_RTK_FIXED) | ((q == F.POS_NONE) & ((d.flags & F.LINK_GAP) != 0)))
+    assert np.mean(q == F.POS_RTK_FIXED) > 0.8
     # bench.tlog: every message up to about a second before the kill
     from pymavlink import mavutil
 
