@@ -28,7 +28,7 @@ $(FDTD_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet --no-build-isolation -c constraints.txt -e ".[fdtd]"
 	@touch $(FDTD_STAMP)
 
-.PHONY: help venv test test-slow scenario validate process plan coverage realism bench regress paper twin hil-twin hil replay clean
+.PHONY: help venv test test-slow scenario campaign validate process plan coverage realism bench regress paper twin hil-twin hil replay clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | column -t -s $$'\t'
@@ -43,6 +43,11 @@ test-slow: $(FDTD_STAMP) ## run the slow tests (FDTD cross-checks, long flights;
 
 scenario: $(STAMP) ## run a scenario end to end: NAME=landmines|ied|initial or FILE=x.toml [OUT=dir] [SCHEME= SEED= WIND= METHOD=]
 	$(PY) -m scenarios.cli scenario $(SCENARIO_ARG) $(OVERRIDES) $(if $(OUT),--out $(OUT))
+
+campaign: $(STAMP) ## run a campaign on Dask: SPEC=scenarios/campaigns/wind.toml [OUT=dir] [SCHEDULER=tcp://host:8786] [WORKERS=n]
+	@test -n "$(SPEC)" || { echo "usage: make campaign SPEC=scenarios/campaigns/x.toml [OUT=dir] [SCHEDULER=tcp://host:8786] [WORKERS=n]"; exit 2; }
+	$(PY) -m scenarios.cli campaign $(SPEC) $(if $(OUT),--out $(OUT)) $(if $(SCHEDULER),--scheduler $(SCHEDULER)) \
+		$(if $(WORKERS),--workers $(WORKERS))
 
 validate: $(STAMP) ## check a scenario file: FILE=x.toml or NAME=landmines [SCHEME= SEED= WIND= ...]
 	$(PY) -m scenarios.cli validate $(SCENARIO_ARG) $(OVERRIDES)

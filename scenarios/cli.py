@@ -40,7 +40,7 @@ class Subcommand:
 
 
 SUBCOMMANDS: dict[str, Subcommand] = {}
-SUBCOMMAND_MODULES: tuple[str, ...] = ("scenarios.commands",)  # modules that register more subcommands
+SUBCOMMAND_MODULES: tuple[str, ...] = ("scenarios.commands", "scenarios.campaign_cli")  # modules that register more subcommands
 
 
 def register(cmd: Subcommand) -> Subcommand:
