@@ -28,7 +28,7 @@ $(FDTD_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet --no-build-isolation -c constraints.txt -e ".[fdtd]"
 	@touch $(FDTD_STAMP)
 
-.PHONY: help venv test test-slow scenario campaign validate process plan coverage realism bench regress paper twin hil-twin hil replay clean
+.PHONY: help venv test test-slow scenario campaign campaign-bench validate process plan coverage realism bench regress paper twin hil-twin hil replay clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | column -t -s $$'\t'
@@ -69,6 +69,9 @@ coverage: $(STAMP) ## samples per cell: [SCHEME=U-40] [AREA=0.8x0.8] or DATASET=
 
 realism: $(STAMP) ## flight-path realism (AGL std, cross-track, tilt) of the U-20 mission vs wind
 	$(PY) -m sim.flight.realism_vs_wind
+
+campaign-bench: $(STAMP) ## campaign throughput: cases per hour and memory per worker, 1 vs 2 workers -> runs/bench/campaign.json
+	$(PY) -m scenarios.campaign_bench
 
 bench: $(STAMP) ## speed benchmarks -> runs/bench/bench.json, table beside the published figures
 	$(PY) -m scenarios.benchmarks

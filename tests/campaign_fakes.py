@@ -20,3 +20,9 @@ def fake_case(scenario_path: str, overrides: dict[str, Any], out_dir: str, keep_
     return {"metrics": {"pd": detected / 4, "pscr_mean_db": 20.0 - wind, "flight_time_s": 100.0 + wind},
             "timing_s": {"fly": 0.1, "total": 0.2}, "targets": 4, "targets_detected": detected,
             "peak_rss_mb": 100.0}
+
+
+def slow_fake_case(scenario_path: str, overrides: dict[str, Any], out_dir: str, keep_files: bool) -> dict[str, Any]:
+    """`fake_case` taking 1.5 s, so that an interrupt lands mid-campaign."""
+    time.sleep(1.3)
+    return fake_case(scenario_path, overrides, out_dir, keep_files)

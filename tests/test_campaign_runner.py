@@ -71,3 +71,51 @@ def test_local_cluster_plan_from_the_measured_peak():
     assert plan.n_workers == 2 and plan.memory_limit == int(1.5 * 2 * gib)
     tight = plan_local_cluster(peak_mb=10 * 1024, n_workers=4, total_bytes=24 * gib)
     assert tight.n_workers == 1  # 15 GiB per worker: only one fits in 90 % of 24 GiB
+
+
+_SCRIPT = """
+import sys
+sys.path[:0] = {paths!r}
+from campaign_fakes import slow_fake_case
+from scenarios.campaign_runner import run_campaign
+from scenarios.campaign_spec import load_campaign
+run_campaign(load_campaign({spec!r}), {out!r}, n_workers=2, memory_limit=1 << 30, case_fn=slow_fake_case)
+"""
+
+
+def test_a_real_sigint_leaves_a_consistent_table(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    c = _campaign(tmp_path, "0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0")
+    out = tmp_path / "out"
+    here = str(Path(__file__).resolve().parent)
+    script = _SCRIPT.format(paths=[here, str(Path(here).parent)], spec=str(c.source_path), out=str(out))
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(read_rows(out / RESULTS_FILE)) < 2:
+            time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+    assert b"KeyboardInterrupt" in err
+    rows = read_rows(out / RESULTS_FILE)
+    assert 2 <= len(rows) < len(c.cases) and all(r["status"] == "ok" for r in rows)
+    assert len({r["case_key"] for r in rows}) == len(rows)
+
+
+def test_an_existing_scheduler_is_used_unchanged(tmp_path):
+    from distributed import LocalCluster
+
+    c = _campaign(tmp_path, "0.0, 3.0")
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None) as cluster:
+        rows = run_campaign(c, tmp_path / "out", scheduler=cluster.scheduler_address, case_fn=fake_case)
+        assert len(cluster.workers) == 1  # not scaled or replaced
+    assert len(rows) == 4 and all(r["status"] == "ok" for r in rows)
+    assert len({r["pid"] for r in rows}) == 1
