@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from scenarios.campaign_runner import run_campaign
     from scenarios.campaign_spec import find_campaign, load_campaign
 
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)  # one line per case, never wrapped
     campaign = load_campaign(find_campaign(args.spec))
     out = Path(args.out) if args.out else Path("runs") / "campaigns" / campaign.name
     if args.validate:

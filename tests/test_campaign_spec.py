@@ -78,3 +78,24 @@ def test_case_values_get_the_scenario_checks_named_by_campaign_entry(tmp_path):
     assert "wind.mean_speed" in by_path["grid[0].values"].hint and "case(s)" in by_path["grid[0].values"].hint
     assert by_path["grid[0].values"].line == 4  # the line of the values in the campaign file
     assert len([q for q in e.value.problems if q.path == "grid[0].values"]) == 2  # 45 and 50, each once
+
+
+def test_gprtwin_campaign_validate_and_a_bad_file(tmp_path, capsys):
+    from scenarios.cli import main
+
+    assert main(["campaign", "smoke", "--validate"]) == 0
+    err = capsys.readouterr().err
+    assert "OK, 2 case(s) of regress-small.toml" in err and "wind.mean_speed=8.0" in err
+    bad = _write(tmp_path, 'scenario = "regress-small"\ndraws = 0\n')
+    assert main(["campaign", str(bad)]) == 2
+    assert "draws: expected an integer" in capsys.readouterr().err
+    assert main(["campaign", "no-such-campaign"]) == 2
+
+
+def test_readme_campaign_example_is_valid(tmp_path):
+    import re
+
+    text = (CAMPAIGN_DIR.parent / "README.md").read_text()
+    m = re.search(r"## Campaigns \(many cases of one scenario\)\n.*?```toml\n(.*?)```", text, re.S)
+    c = load_campaign(_write(tmp_path, m.group(1)))
+    assert c.name == "wind" and len(c.cases) == 3 and c.varied == ("wind.mean_speed", "sensors.rtk.sigma_h")

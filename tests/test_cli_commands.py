@@ -14,7 +14,8 @@ def _gprtwin(*args: str) -> subprocess.CompletedProcess:
 
 def test_every_make_target_has_a_subcommand_with_help():
     out = _gprtwin("--help").stdout
-    for name in ("validate", "scenario", "process", "plan", "coverage", "realism", "bench", "regress", "paper"):
+    for name in ("validate", "scenario", "campaign", "process", "plan", "coverage", "realism", "bench", "regress",
+                 "paper"):
         assert name in out
     assert "--dataset" in _gprtwin("process", "--help").stdout  # --help reaches the module's own parser
 
