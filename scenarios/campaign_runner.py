@@ -83,12 +83,16 @@ def metrics_of_report(report: dict[str, Any]) -> dict[str, float | None]:
 
 
 def run_case(scenario_path: str, overrides: dict[str, Any], out_dir: str, keep_files: bool) -> dict[str, Any]:
-    """Run one case end to end (on a worker); returns metrics, stage timings [s], targets and peak RSS [MiB]."""
+    """Run one case end to end (on a worker); returns metrics, stage timings [s], targets and peak RSS [MiB].
+
+    Without `keep_files` the case keeps only report.json / report.md / metrics.json / detections.json: no
+    figures, no recording.rrd (not drawn at all), no dataset.h5 / image.h5 (deleted after scoring).
+    """
     from scenarios.runner import run_scenario
     from scenarios.schema import load_scenario
 
     s = load_scenario(scenario_path, overrides)
-    report = run_scenario(s, out_dir, show=False)
+    report = run_scenario(s, out_dir, show=False, artifacts=keep_files)
     if not keep_files:
         for name in CASE_FILES_DROPPED:
             (Path(out_dir) / name).unlink(missing_ok=True)

@@ -73,8 +73,8 @@ CAMPAIGN = Table("", (
     Field("seed", "int", "seed of the random draws", default=0, ge=0),
     Field("draws", "int", "random draws per grid point (needs [[random]] entries)", default=1, ge=1, le=100000),
     Field("pd_required", "float", "the Pd a go/no-go wind limit is stated at", default=0.8, gt=0.0, le=1.0),
-    Field("keep_files", "bool", "keep each case's dataset.h5, image.h5 and recording.rrd (else only its reports)",
-          default=False),
+    Field("keep_files", "bool", "keep each case's dataset.h5 and image.h5 and draw its figures and recording.rrd "
+          "(else only report.json / report.md: faster)", default=False),
     TableArray("grid", GRID),
     TableArray("random", RANDOM),
 ), extra_ok=("metrics",))

@@ -168,8 +168,13 @@ def process_scenario_dataset(s: Scenario, dataset: Path, out: Path, *, method: s
                            scoring=cc.scoring_config(s))
 
 
-def run_scenario(s: Scenario, out: str | Path, *, method: str | None = None, show: bool = True) -> dict[str, Any]:
-    """Run scenario `s` end to end into directory `out`; returns the report dict (also written as files)."""
+def run_scenario(s: Scenario, out: str | Path, *, method: str | None = None, show: bool = True,
+                 artifacts: bool = True) -> dict[str, Any]:
+    """Run scenario `s` end to end into directory `out`; returns the report dict (also written as files).
+
+    `artifacts` False skips the figures and recording.rrd (report.json and report.md are still written): what
+    campaign cases do, where that stage is the largest.
+    """
     out = Path(out)
     run = RunDir(out.name, root=out.parent)
     timer = StageTimer(show=show)
@@ -215,9 +220,11 @@ def run_scenario(s: Scenario, out: str | Path, *, method: str | None = None, sho
         "versions": _versions(),
     }
     with timer.stage("report"):
-        products = load_products(run)
-        figures = write_figures(s, run, flown, products, counts, cells, metrics, report["targets"])
-        write_recording(s, run, flown, products)
+        figures: dict[str, Any] = {}
+        if artifacts:
+            products = load_products(run)
+            figures = write_figures(s, run, flown, products, counts, cells, metrics, report["targets"])
+            write_recording(s, run, flown, products)
     report["timing_s"] = {k: float(v) for k, v in timer.timings.items()}
     report["timing_s"]["total"] = float(sum(v for k, v in timer.timings.items() if k != "total"))
     run.write_report(report)
