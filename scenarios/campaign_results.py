@@ -49,7 +49,7 @@ def write_rows(path: str | Path, rows: Sequence[dict[str, Any]]) -> None:
 
 
 def _cell(v: Any) -> Any:
-    """Ints in float columns would make mixed-type columns: metrics are floats; NaN becomes null."""
+    """One table cell: NaN becomes null (metrics are already floats, so columns keep one type)."""
     if isinstance(v, float) and math.isnan(v):
         return None
     return v
