@@ -28,7 +28,7 @@ $(FDTD_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet --no-build-isolation -c constraints.txt -e ".[fdtd]"
 	@touch $(FDTD_STAMP)
 
-.PHONY: help venv test test-slow scenario validate process plan coverage realism bench regress paper twin hil-twin hil replay clean
+.PHONY: help venv test test-slow scenario validate process plan plan-sar coverage realism bench regress paper twin hil-twin hil replay clean
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/' | column -t -s $$'\t'
@@ -64,6 +64,9 @@ coverage: $(STAMP) ## samples per cell: [SCHEME=U-40] [AREA=0.8x0.8] or DATASET=
 
 realism: $(STAMP) ## flight-path realism (AGL std, cross-track, tilt) of the U-20 mission vs wind
 	$(PY) -m sim.flight.realism_vs_wind
+
+plan-sar: $(STAMP) ## seed 002 UAV-SAR mission design: [BS=-150,25,25] [GAMMA_DB=20] -> runs/plan-sar/ (result.json, figures)
+	BS="$(BS)"; $(PY) -m sim.plan.sar_mission --bs=$${BS:--150,25,25} $(if $(GAMMA_DB),--gamma-db $(GAMMA_DB)) --out runs/plan-sar --json
 
 bench: $(STAMP) ## speed benchmarks -> runs/bench/bench.json, table beside the published figures
 	$(PY) -m scenarios.benchmarks

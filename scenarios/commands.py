@@ -62,6 +62,8 @@ for _name, _module, _help in (
     ("process", "scenarios.process",
      "process a dataset.h5 (any source) into image.h5, detections.json, metrics and figures"),
     ("plan", "sim.plan.__main__", "plan a U-dx / 3X-dx survey; export a QGroundControl .plan and MAVLink items"),
+    ("plan-sar", "sim.plan.sar_mission.__main__",
+     "seed 002 UAV-SAR mission: trajectory and power optimisation (SCA, CasADi), N search, benchmarks"),
     ("coverage", "scenarios.coverage", "samples-per-cell coverage of a planned scheme or of a flown dataset"),
     ("realism", "sim.flight.realism_vs_wind", "flown-path realism of the U-20 mission from calm to severe wind"),
     ("bench", "scenarios.benchmarks.run", "run the speed benchmarks into runs/bench/bench.json"),
