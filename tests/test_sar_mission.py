@@ -78,7 +78,7 @@ def test_eq42_bound_and_search_stay_below_it() -> None:
     res = search_n(BS, p, patience=None)
     assert max(res.coverage_by_n) <= 21
     best = max(res.coverage_by_n.values())
-    assert res.N_star == min(n for n, c in res.coverage_by_n.items() if c >= best / (1 + 1e-4))
+    assert res.N_star == min(n for n, c in res.coverage_by_n.items() if c >= best / (1 + 1e-3))
     assert max(constraint_violations(res.best, BS, p).values()) <= TOL
 
 

@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--bs", type=_bs, default=_bs("-150,25,25"), help="BS position X,Y,Z (m), default -150,25,25")
     ap.add_argument("--params", type=Path, default=TABLE1, help="parameter TOML (default: seed 002 Table I)")
     ap.add_argument("--gamma-db", type=float, default=None, help="override gamma (dB, per W at 1 m)")
+    ap.add_argument("--slot-s", type=float, default=None, help="override the slot duration delta_t (s); README")
     ap.add_argument("--n-max", type=int, default=None, help="search N up to this (default: the eq. 42 bound)")
     ap.add_argument("--full", action="store_true", help="search every N up to the bound (no early stop)")
     ap.add_argument("--out", type=Path, default=Path("runs/plan-sar"), help="folder for result.json and figures")
@@ -50,13 +51,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv = [a for a in argv if a != ""]
     args = build_parser().parse_args(argv)
     over = {} if args.gamma_db is None else {"gamma_db": args.gamma_db}
+    if args.slot_s is not None:
+        over["slot_duration_s"] = args.slot_s
     p = SarParams.load(args.params, **over)
     t0 = time.perf_counter()
     res = run_schemes(args.bs, p, n_max=args.n_max, patience=None if args.full else 3)
     elapsed = time.perf_counter() - t0
     best = res["proposed"].best
     out: dict = {"N_star": res["proposed"].N_star, "coverage_m2": best.coverage_m2(p) if best else 0.0,
-                 "bs_m": args.bs.tolist(), "gamma_db": p.gamma_db, "n_bound_eq42": p.n_bound(),
+                 "bs_m": args.bs.tolist(), "gamma_db": p.gamma_db, "slot_s": p.delta_t_s, "n_bound_eq42": p.n_bound(),
                  "elapsed_s": elapsed}
     if best is not None:
         zs = best.z[:: p.M]

@@ -106,7 +106,7 @@ class P2Solver:
         w = ca.vertcat(z, ps, psi, t, u, pc, x)
         nlp = {"x": w, "p": ca.vertcat(zj, xj, s1, s3), "f": -ca.sum1(z) / (N * p.z_max_m),
                "g": ca.densify(ca.vertcat(*g_list))}
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-9,
                 "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 500}
         self.solver = ca.nlpsol("p2", "ipopt", nlp, opts)
         self.lbg, self.ubg = np.concatenate(lb), np.concatenate(ub)
@@ -151,13 +151,21 @@ def is_feasible(sol: SarSolution, bs: np.ndarray, p: SarParams, tol: float = FEA
 
 
 def solve_sca(N: int, bs: np.ndarray, p: SarParams, mode: str = "proposed", eps: float = 1e-6,
-              max_iter: int = 50) -> SarSolution | None:
-    """Algorithm 1 for a fixed N from the lowest trajectory z = z_min; None if that start is infeasible."""
+              max_iter: int = 50, z_init: np.ndarray | None = None) -> SarSolution | None:
+    """Algorithm 1 for a fixed N from z_init if it is feasible, else from the lowest trajectory z = z_min;
+    None if z = z_min is infeasible."""
     bs = np.asarray(bs, float)
     z = np.full(N, p.z_min_m)
     sol = realise(z, bs, p, mode)
     if not is_feasible(sol, bs, p):
         return None
+    if z_init is not None:
+        z_try = np.clip(np.asarray(z_init, float), p.z_min_m, p.z_max_m)
+        if mode == "fixed_altitude":
+            z_try = np.full(N, z_try.min())
+        cand = realise(z_try, bs, p, mode)
+        if is_feasible(cand, bs, p) and cand.coverage_m2(p) > sol.coverage_m2(p):
+            z, sol = z_try, cand
     solver = P2Solver(N, bs, p, mode)
     history = [sol.coverage_m2(p)]
     for _ in range(max_iter):

@@ -30,7 +30,7 @@ class SearchResult:
 
 
 def search_n(bs: np.ndarray, p: SarParams, mode: str = "proposed", n_max: int | None = None,
-             patience: int | None = 3, rel_tol: float = 1e-4) -> SearchResult:
+             patience: int | None = 3, rel_tol: float = 1e-3) -> SearchResult:
     """Solve (P.1~) by Algorithm 1 for N = 1..min(eq. 42 bound, n_max); stop at the first infeasible N, or after
     `patience` successive N without a gain of rel_tol over the best (None: search every N)."""
     bound = p.n_bound()
@@ -38,7 +38,11 @@ def search_n(bs: np.ndarray, p: SarParams, mode: str = "proposed", n_max: int | 
     res = SearchResult(mode, bound)
     best_c, since_best = 0.0, 0
     for N in range(1, last + 1):
-        sol = solve_sca(N, bs, p, mode)
+        z_init = None
+        if res.best is not None:  # warm start: the best trajectory so far, resampled to N sweeps, same extent
+            zb = res.best.z[:: p.M]
+            z_init = np.interp(np.linspace(0.0, 1.0, N), np.linspace(0.0, 1.0, len(zb)), zb) * len(zb) / N
+        sol = solve_sca(N, bs, p, mode, z_init=z_init)
         if sol is None:  # start z = z_min infeasible: more sweeps only move further out (README)
             res.coverage_by_n[N] = 0.0
             log.info("%s: N=%d infeasible, search stops", mode, N)
