@@ -88,7 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         b = out["benchmarks"][mode]
         g = b["gain_of_proposed"]
         lines.append(f"  {mode:17s} N* = {b['N_star']:3d}  coverage {b['coverage_m2']:10.1f} m^2"
-                     + (f"  proposed +{100 * g:.0f} %" if g is not None else ""))
+                     + (f"  proposed {100 * g:+.1f} %" if g is not None else ""))
     lines.append(f"  search {elapsed:.1f} s; written {args.out / 'result.json'}")
     print("\n".join(lines))
     if args.json:
