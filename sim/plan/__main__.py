@@ -18,6 +18,7 @@ from sim.plan.battery import SEED001_LIKE_BATTERY, flight_energy_wh
 from sim.plan.flight_time import FlightTimeModel, mission_time
 from sim.plan.heading import DEFAULT_HEADING, HEADINGS
 from sim.plan.mission_items import flight_indices, messages_to_json, mission_commands, mission_item_int_messages
+from sim.plan.link_budget import GroundLink, link_margin, radar_data_rate_bps
 from sim.plan.qgc_plan import write_qgc_plans
 from sim.plan.sweep_patterns import parse_area, plan_survey
 
@@ -54,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="yaw on the sweeps (as the scenarios' [flight] heading; default fixed)")
     ap.add_argument("--out", default=None, help="QGC .plan to write (<stem>_flight<k>.plan per flight if several)")
     ap.add_argument("--mission-items", default=None, help="MAVLink MISSION_ITEM_INT JSON to write")
+    ap.add_argument("--ground-station", default=None,
+                    help="ground-station antenna 'x,y,z' ENU [m] for the link budget (default: sim/plan/ground_link.toml)")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     args = ap.parse_args(argv)
     try:
@@ -84,6 +87,14 @@ def main(argv: list[str] | None = None) -> int:
         if battery is not None:
             summary["energy_per_flight_wh"] = [flight_energy_wh(t, battery) for t in full.per_flight_s]
             summary["usable_wh"] = battery.usable_wh
+        link = GroundLink.load()
+        if args.ground_station:
+            gs = tuple(float(v) for v in args.ground_station.split(","))
+            if len(gs) != 3:
+                raise ValueError(f"bad --ground-station {args.ground_station!r}: expected 'x,y,z' in metres")
+            link = dataclasses.replace(link, ground_station_enu=gs)
+        summary["radar_data_rate_bps"] = radar_data_rate_bps()
+        summary["link"] = link_margin(plan, link, summary["radar_data_rate_bps"])
         files = []
         if args.out:
             files += [str(p) for p in write_qgc_plans(args.out, plan, home, altitude_frame=args.altitude_frame,
@@ -114,6 +125,11 @@ def main(argv: list[str] | None = None) -> int:
         if battery is not None:
             print("  energy per flight: " + ", ".join(f"{e:.0f}" for e in summary["energy_per_flight_wh"])
                   + f" Wh of {battery.usable_wh:.0f} Wh usable")
+        lk = summary["link"]
+        print(f"  radar stream {summary['radar_data_rate_bps'] / 1e3:.0f} kbit/s; link to the ground station: "
+              f"min {lk['rate_min_bps'] / 1e6:.1f} Mbit/s, min SNR margin {lk['margin_min_db']:.1f} dB at up to "
+              f"{lk['distance_max_m']:.0f} m; {lk['samples_below_margin']} of {lk['samples']} path points below "
+              f"{lk['min_margin_db']:g} dB" + (" (real-time streaming at risk there)" if lk["samples_below_margin"] else ""))
         for f in files:
             print(f"  wrote {f}")
     return 0
