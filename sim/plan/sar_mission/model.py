@@ -97,7 +97,6 @@ def constraint_violations(sol: SarSolution, bs: np.ndarray, p: SarParams) -> dic
     """Largest relative violation of each ORIGINAL constraint C1-C11 of (P.1) (0 = met)."""
     t1, t2 = math.tan(p.theta1), math.tan(p.theta2)
     x, y, z, ps, pc, q = sol.x, sol.y, sol.z, sol.P_sar, sol.P_com, sol.q
-    NM = len(z)
     starts = sweep_starts(sol.N, p.M) - 1  # 0-based A^c
     a_mask = in_set_A(sol.N, p.M)
     # C3-C5 read as "value(n) = value(n-1) for n in A" (eq. 6-7 as printed clash with C2 at n = kM; README)
