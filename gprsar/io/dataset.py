@@ -1017,6 +1017,17 @@ class _Layout:
             self.ds.pop("raw_samples", None)
         self.writer_open = bool(_root_attr(f, "writer_open", 0))
         has_counter = "n_scans_complete" in f.attrs
+        if len(set(lengths.values())) > 1 and not self.writer_open and f.swmr_mode:
+            # a SWMR reader refreshes each dataset's extent on its own: one seen before the writer's last
+            # append and another after it differ although the closed file agrees; look again before judging
+            for _ in range(3):
+                for name in lengths:
+                    ds = f[f"/scans/{name}"]
+                    ds.refresh()
+                    lengths[name] = int(ds.shape[0])
+                if len(set(lengths.values())) == 1:
+                    break
+                _time.sleep(0.02)
         # a writer that is running (or was killed) may have resized some datasets of the next chunk only
         if len(set(lengths.values())) > 1 and not (self.writer_open and has_counter):
             other = next(k for k in names if lengths[k] != lengths["samples"])
