@@ -567,3 +567,10 @@ def test_bulk_random_streams_slow():
     """10^5 numpy-random inputs through the parser properties (with the hypothesis runs: > 10^5 in all)."""
     counts = _bulk(100_000, seed=2026)
     assert sum(counts.values()) == 100_000 and min(counts.values()) > 10_000
+
+
+def test_settings_with_zero_channels_per_step_are_malformed_not_a_crash():
+    """The slow fuzz job's find: a STATUS_REPORT whose settings block says 0 channels per step divided by zero."""
+    body = (b"\x00" * 32 + b"\x01\x00\x00\x00\x01\x00\x00\x00\x00\x00\x00\x00\x00\x00\xf0?\x00\x00\x00\x00\x00"
+            b"\x00\x00\x00\x01\x00\x01\x00\x00\x00\x00\x00\xd9\xc2")
+    _any_body((20, body), 0)

@@ -80,7 +80,7 @@ class RadarSettings:
             problems.append(f"channels_per_step {self.channels_per_step} not in [1, 255]")
         if not self.channels or len(self.channels) > 65_535:
             problems.append(f"{len(self.channels)} channels, expected 1..65535")
-        elif len(self.channels) % self.channels_per_step:
+        elif 1 <= self.channels_per_step and len(self.channels) % self.channels_per_step:
             problems.append(f"{len(self.channels)} channels is not a multiple of channels_per_step "
                             f"{self.channels_per_step}")
         if any(not (0 <= t <= 255 and 0 <= r <= 255) for t, r in self.channels):
