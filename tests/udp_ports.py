@@ -1,14 +1,7 @@
-"""Free loopback UDP ports for the bench tests (127.0.0.1 only)."""
+"""Free loopback UDP ports for the bench tests (127.0.0.1 only): the bench's own helper."""
 
 from __future__ import annotations
 
-import socket
+from hil.mavlink.connection import free_udp_port
 
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing is bound to right now."""
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+__all__ = ["free_udp_port"]

@@ -20,18 +20,11 @@ from typing import Any, Callable
 
 from hil.bench.report import write_bench_report
 from hil.bench.session import BenchConfig, BenchError, run_session
+from hil.mavlink.connection import free_udp_port
 from scenarios.model import Scenario
 
 logger = logging.getLogger(__name__)
 _RADAR_LINE = re.compile(r"virtual radar \(\S+\) on (\S+); amplitude scale (\S+) 1/m per count")
-
-
-def _free_udp_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class TwinProcess:
@@ -40,7 +33,7 @@ class TwinProcess:
     def __init__(self, scenario: str, *, speedup: float, seed: int | None = None, api_port: int | None = None,
                  start_timeout_s: float = 180.0, radar_truth: str | None = None) -> None:
         """scenario: library name or .toml path; start_timeout_s [s] (a cold numba cache compiles first)."""
-        self.api_port = api_port or _free_udp_port()
+        self.api_port = api_port or free_udp_port()
         cmd = [sys.executable, "-m", "hil.twin", "--scenario", scenario, "--speedup", str(speedup), "--radar",
                "--api-port", str(self.api_port), "--gcs-port", "0", "--parent-pid", str(os.getpid())] + (["--seed", str(seed)] if seed is not None
                                                                        else []) \

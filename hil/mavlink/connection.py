@@ -8,6 +8,7 @@ common dialect, whatever pymavlink's process-wide dialect is (no global state is
 from __future__ import annotations
 
 import logging
+import socket
 from dataclasses import dataclass
 
 from pymavlink import mavutil
@@ -83,3 +84,10 @@ def open_connection(url: str, *, source_system: int = 255, source_component: int
                                           source_component=source_component)
     logger.info("opened %s as %d/%d", url, source_system, source_component)
     return ensure_mavlink2(conn)
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing is bound to right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
