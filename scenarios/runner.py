@@ -119,16 +119,18 @@ def fly_and_record(s: Scenario, run: RunDir, timer: StageTimer) -> dict[str, Any
 
 
 def record_flight(s: Scenario, log: Any, dataset: Path, scheme: str, timer: StageTimer,
-                  creator: str = "gprsar-twin simulator", noise_stream: int = 0) -> Any:
+                  creator: str = "gprsar-twin simulator", noise_stream: int = 0,
+                  trigger_events: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Any:
     """Radar trigger timeline along a flown FlightLog, forward model, `dataset` written; the TriggerTimeline
-    (noise_stream: another draw of the thermal noise on the same ground, gprsar.forward.synthesize)."""
+    (noise_stream: another draw of the thermal noise on the same ground, gprsar.forward.synthesize;
+    trigger_events: a radar's own (t, step, cycle), sim.trigger.radar_trigger.radar_timeline)."""
     from gprsar.forward.realisation_area import realisation_area
     from gprsar.forward.synthesize import synthesize
     from sim.trigger.radar_trigger import radar_timeline
 
     geometry = array_preset(s.radar.array)
     with timer.stage("trigger"):
-        tl = radar_timeline(log, geometry, s.seed, georef=s.sensors.georef)
+        tl = radar_timeline(log, geometry, s.seed, georef=s.sensors.georef, events=trigger_events)
     if tl.n == 0:
         raise RuntimeError("the flight recorded no radar trigger on any sweep")
     writer_kw = dataset_header(s, geometry, scheme, creator)

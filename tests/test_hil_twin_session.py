@@ -67,18 +67,20 @@ def test_targets_imaged_near_the_perfect_positions_image(session):
 
 
 def test_bench_image_matches_the_offline_chain_on_the_same_flight(session):
-    """The twin's command log flown again offline and imaged by the offline chain (hil.bench.same_flight): the
-    bench adds only its trigger phase, int16 counts over the pty, the clock map, 10 Hz telemetry and other
-    noise draws. Compared on the slice where the bench's image of each target peaks (PSCR picks its slice by
-    the peak: target c, a 12 cm plastic disk 5 cm deep, echoes alike from its top and bottom faces, and the
-    pick flips between images to a slice 8-10 cm away whose clutter is 4-10 times higher: 5.6 vs 16.7 dB for
-    c, 17.7 vs 24.7 dB for the AT mine a), measured |difference| on one slice 0.2-0.6 dB (mean 0.37) and
-    0.2-1.05 dB (mean 0.62) in two runs (radar-equation noise, 73 dB below the surface echo; at the former
-    snr_db 30 the noise draw alone moved a-d by 1-3.7 dB between offline runs of one flight)."""
+    """The twin's command log flown again offline and imaged by the offline chain (hil.bench.same_flight), its
+    radar firing on the twin radar's trigger events: the bench adds only int16 counts over the pty, the clock
+    map, 10 Hz telemetry and other noise draws. Compared on the slice where the bench's image of each target
+    peaks (PSCR picks its slice by the peak: target c, a 12 cm plastic disk 5 cm deep, echoes alike from its
+    top and bottom faces, and the pick flips between images to a slice 8-10 cm away whose clutter is 4-10 times
+    higher: 5.6 vs 16.7 dB for c, 17.7 vs 24.7 dB for the AT mine a). Measured on two recorded sessions:
+    |difference| <= 0.26 dB per target. With the offline radar on its own trigger phase instead, the same two
+    sessions gave up to 1.96 dB (target d, the wooden plate): the phase alone moves d by 1.4-2.2 dB over four
+    phases of one flight, the noise draw < 0.03 dB."""
     _, _, report, _ = session
     one_slice = {t["id"]: t["delta_same_slice_db"] for t in report["targets"]}
-    assert all(d is not None and abs(d) <= 1.5 for d in one_slice.values()), one_slice
-    assert report["same_flight"]["same_slice_abs_delta_db_mean"] <= 1.0, one_slice
+    assert all(d is not None and abs(d) <= 1.0 for d in one_slice.values()), one_slice
+    assert report["same_flight"]["same_slice_abs_delta_db_mean"] <= 0.5, one_slice
+    assert report["same_flight"]["trigger_events"] == "twin radar"
     assert report["detection"]["pd"] >= 0.75 and report["same_flight"]["pd"] >= 0.75
 
 

@@ -21,7 +21,7 @@ from hil.radar.serial_link import SerialLink
 from hil.radar.settings import settings_for_preset
 from hil.twin.truth_history import TruthHistory
 from hil.twin.virtual_radar import (RadarClock, SynthesisSpec, VirtualRadar, _synthesize, nominal_surface_ref,
-                                    scenario_synthesis_spec)
+                                    read_radar_truth, scenario_synthesis_spec, trigger_events)
 from scenarios.schema import load_scenario
 
 pytestmark = pytest.mark.timeout(120)
@@ -39,7 +39,7 @@ def test_truth_history_interpolates_inside_its_window_only():
     assert TruthHistory().at(np.array([0.0])) is None
 
 
-def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose():
+def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose(tmp_path):
     s = load_scenario("scenarios/regress-small.toml")
     x0, x1, y0, y1 = s.area.bounds
     pos, yaw = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), 1.5]), 0.3
@@ -102,6 +102,15 @@ def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose():
         assert np.abs(got - want).max() <= 0.5 * vr.amplitude_scale * (1 + 1e-5)
         assert np.abs(want).max() > 100 * vr.amplitude_scale  # real echoes, not an empty trace
     assert vr.counters.calls == 2  # one synthesis per switching cycle
+    # its truth file: every A-scan synthesised, and one trigger event per step at the frames' vehicle times
+    assert vr.save_truth(str(tmp_path / "truth.npz")) == 24
+    te, step, cycle = trigger_events(read_radar_truth(tmp_path / "truth.npz"))
+    sent = sorted({(f.cycle, f.step): clock.vehicle_time(f.timestamp_us * 1e-6) for f in frames}.items())
+    assert list(zip(cycle, step)) == [k for k, _ in sent] and np.all(np.diff(te) > 0)
+    assert np.allclose(te, [t for _, t in sent], atol=2e-6)  # the frames carry microseconds
+    np.savez(tmp_path / "other.npz", t=te)
+    with pytest.raises(ValueError, match="not a virtual-radar truth file: no cycle, step, channel, tx_pos"):
+        read_radar_truth(tmp_path / "other.npz")
 
 
 def test_twin_and_offline_runner_synthesise_the_same_ground():

@@ -152,3 +152,26 @@ def test_georef_autopilot_uses_the_fused_estimate_not_the_rtk_fixes():
     assert np.sqrt(np.mean((rtk.tx_pos - rtk.tx_pos_true) ** 2)) > 0.02  # the white noise of the fixes
     with pytest.raises(ValueError, match="georef"):
         radar_timeline(shifted, g, seed=6, georef="gps")
+
+
+def test_given_trigger_events_replace_the_clock_model():
+    """A radar's own trigger events (a recorded flight's) give the timeline the clock model would have given for
+    them: the same rows; events outside the log dropped; malformed events refused with the reason."""
+    g, log = array_preset("array-3x4"), synthetic_log()
+    drawn = radar_timeline(log, g, seed=3, include_off_sweep=True)
+    first = np.r_[0, np.flatnonzero(np.diff(drawn.t) != 0) + 1]  # one row per event
+    events = (np.r_[drawn.t[first], 99.0], np.r_[drawn.step[first], 0], np.r_[drawn.cycle[first], 999])
+    given = radar_timeline(log, g, seed=12345, include_off_sweep=True, events=events)
+    for name in ("t", "channel", "step", "cycle", "tx_pos_true", "tx_pos", "rx_pos", "flags", "sweep"):
+        assert np.array_equal(getattr(given, name), getattr(drawn, name)), name
+    shifted = radar_timeline(log, g, seed=3, events=(drawn.t[first] + 0.1, drawn.step[first], drawn.cycle[first]))
+    # the positions follow the given times: 0.1 s later is 5 cm further along +y at 0.5 m/s
+    back = np.interp(shifted.t - 0.1, drawn.t, drawn.tx_pos_true[:, 1])
+    assert shifted.n > 0 and np.allclose(shifted.tx_pos_true[:, 1] - back, 0.05, atol=1e-9)
+    t, st, cy = events
+    with pytest.raises(ValueError, match="one length"):
+        radar_timeline(log, g, seed=3, events=(t, st[:-1], cy))
+    with pytest.raises(ValueError, match="time order"):
+        radar_timeline(log, g, seed=3, events=(t[::-1], st, cy))
+    with pytest.raises(ValueError, match="steps must lie in 0..5"):
+        radar_timeline(log, g, seed=3, events=(t, st + 6, cy))

@@ -92,7 +92,8 @@ def write_bench_report(s: Scenario, out: Path, session: dict[str, Any], summary:
                  f"{report['same_flight']['false_alarms']} false alarms" if same_flight is not None else "")
               + (f"; make scenario Pd {report['offline']['pd']}, {report['offline']['false_alarms']} false alarms"
                  if offline else "") + ".", "",
-              (f"Bench against the offline chain on the same flight: |difference| mean "
+              (f"Bench against the offline chain on the same flight (triggers: "
+               f"{report['same_flight']['trigger_events']}): |difference| mean "
                f"{report['same_flight']['abs_delta_db_mean']:.2f} dB, max {report['same_flight']['abs_delta_db_max']:.2f}"
                f" dB (on the bench's slice of each target: mean "
                f"{report['same_flight']['same_slice_abs_delta_db_mean'] or float('nan'):.2f} dB, max "
@@ -136,4 +137,5 @@ def _same_flight_summary(same_flight: dict[str, Any], rows: list[dict[str, Any]]
             "abs_delta_db_mean": sum(d) / len(d) if d else None, "abs_delta_db_max": max(d) if d else None,
             "same_slice_abs_delta_db_mean": sum(d1) / len(d1) if d1 else None,
             "same_slice_abs_delta_db_max": max(d1) if d1 else None,
-            "same_detections": all(r.get("same_flight_detected") == r["detected"] for r in rows)}
+            "same_detections": all(r.get("same_flight_detected") == r["detected"] for r in rows),
+            "trigger_events": same_flight.get("trigger_events")}

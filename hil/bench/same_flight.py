@@ -6,9 +6,11 @@ offline runner's radar trigger timeline, forward model, dataset and processing.
 - this one: the same commands on a fresh twin autopilot (sim.flight.mission_flight.replay_flight_log: the
   same path to the bit, tests/test_hil_twin_offline_equivalence), imaged by the offline chain with the scans
   placed where the bench places them (sensors.georef = "autopilot": the flight controller's estimate, which
-  is what the bench gets over MAVLink). What differs from the bench is then only what the bench adds: the
-  radar's own trigger phase and int16 counts over the serial link, the clock map, 10 Hz telemetry
-  interpolated, and the noise of other A-scans (per-step noise streams).
+  is what the bench gets over MAVLink), and the A-scans taken at the twin radar's own trigger events
+  (radar_truth.npz: the trigger phase alone moves a small target's PSCR by up to 2 dB, measured on one
+  regress-small flight over four phases). What differs from the bench is then only what the bench adds: int16
+  counts over the serial link, the clock map, 10 Hz telemetry interpolated, and the noise of other A-scans
+  (per-step noise streams; < 0.03 dB over four draws).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any
 from hil.bench.session import mission_of
 from hil.twin.build import build_autopilot
 from hil.twin.core_factory import scenario_twin_setup
+from hil.twin.virtual_radar import read_radar_truth, trigger_events
 from scenarios.model import Scenario
 from sim.flight.command_log import read_command_log
 from sim.flight.mission_flight import replay_flight_log
@@ -28,8 +31,12 @@ from sim.flight.mission_flight import replay_flight_log
 logger = logging.getLogger(__name__)
 
 
-def same_flight_offline(s: Scenario, command_log: str | Path, out: str | Path) -> dict[str, Any]:
-    """Fly `command_log` again offline and image it with the offline chain into `out`; the processing summary."""
+def same_flight_offline(s: Scenario, command_log: str | Path, out: str | Path,
+                        radar_truth: str | Path | None = None) -> dict[str, Any]:
+    """Fly `command_log` again offline and image it with the offline chain into `out`; the processing summary.
+
+    radar_truth: the twin virtual radar's truth file, whose trigger events the offline radar then fires on
+    (its own free-running clock model otherwise)."""
     from scenarios.run_outputs import StageTimer
     from scenarios.runner import process_scenario_dataset, record_flight
 
@@ -44,5 +51,9 @@ def same_flight_offline(s: Scenario, command_log: str | Path, out: str | Path) -
                 float(log.t[-1] - log.t[0]), int((log.sweep >= 0).sum()))
     s_ap = dataclasses.replace(s, sensors=dataclasses.replace(s.sensors, georef="autopilot"))
     timer = StageTimer(show=False)
-    record_flight(s_ap, log, out / "dataset.h5", plan.scheme, timer, creator="gprsar-twin offline, bench flight")
-    return process_scenario_dataset(s_ap, out / "dataset.h5", out)
+    events = trigger_events(read_radar_truth(radar_truth)) if radar_truth is not None else None
+    record_flight(s_ap, log, out / "dataset.h5", plan.scheme, timer, creator="gprsar-twin offline, bench flight",
+                  trigger_events=events)
+    summary = process_scenario_dataset(s_ap, out / "dataset.h5", out)
+    summary["trigger_events"] = "twin radar" if events is not None else "clock model"
+    return summary

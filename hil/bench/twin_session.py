@@ -110,8 +110,10 @@ def georeference_error(dataset: Path, truth_npz: Path) -> dict[str, Any] | None:
 
     if not Path(truth_npz).exists():
         return None
+    from hil.twin.virtual_radar import read_radar_truth
+
     d = read_dataset(dataset, with_truth=False)
-    tr = np.load(truth_npz)
+    tr = read_radar_truth(truth_npz)
     m = _match_truth(d, tr)
     if m is None:
         return None
@@ -130,8 +132,10 @@ def with_true_positions(dataset: Path, truth_npz: Path, out: Path) -> int:
 
     from gprsar.io.dataset import read_dataset, write_dataset
 
+    from hil.twin.virtual_radar import read_radar_truth
+
     d = read_dataset(dataset)
-    tr = np.load(truth_npz)
+    tr = read_radar_truth(truth_npz)
     m = _match_truth(d, tr)
     if m is None:
         raise BenchError(f"no A-scan of {dataset} matches the twin's truth {truth_npz}")
@@ -193,7 +197,9 @@ def run_twin_session(s: Scenario, scenario_ref: str, out: Path, *, speedup: floa
         from hil.bench.same_flight import same_flight_offline
 
         announce("the offline chain on the same flight (the twin's command log flown again)")
-        same = same_flight_offline(s, out / "commands.jsonl", out / "offline-same-flight")
+        truth = out / "radar_truth.npz"
+        same = same_flight_offline(s, out / "commands.jsonl", out / "offline-same-flight",
+                                   radar_truth=truth if truth.exists() else None)
         same["same_slice"] = same_slice_pscr(s, out / "image.h5", out / "offline-same-flight" / "image.h5")
     offline = None
     if compare_offline:

@@ -28,6 +28,7 @@ import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
@@ -265,3 +266,27 @@ class VirtualRadar:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+
+TRUTH_KEYS = ("cycle", "step", "channel", "t", "tx_pos", "rx_pos")  # VirtualRadar.save_truth's arrays
+
+
+def read_radar_truth(path: str | Path) -> dict[str, np.ndarray]:
+    """The virtual radar's truth file (VirtualRadar.save_truth) as arrays; ValueError naming what is missing."""
+    with np.load(path) as z:
+        missing = [k for k in TRUTH_KEYS if k not in z.files]
+        if missing:
+            raise ValueError(f"{path} is not a virtual-radar truth file: no {', '.join(missing)}")
+        truth = {k: z[k] for k in TRUTH_KEYS}
+    n = truth["t"].shape[0]
+    if any(truth[k].shape[0] != n for k in TRUTH_KEYS):
+        raise ValueError(f"{path}: truth arrays of different lengths")
+    return truth
+
+
+def trigger_events(truth: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The radar's trigger events (t [s] vehicle clock, step, cycle) of a truth file, one per step, in time order."""
+    _, first = np.unique(np.stack([truth["cycle"], truth["step"].astype(np.int64)], axis=1), axis=0,
+                         return_index=True)
+    first = first[np.argsort(truth["t"][first], kind="stable")]
+    return truth["t"][first], truth["step"][first].astype(np.int64), truth["cycle"][first].astype(np.int64)

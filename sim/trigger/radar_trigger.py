@@ -88,6 +88,21 @@ def trigger_times(t_start: float, t_end: float, geometry: ArrayGeometry, rng: np
     return t[keep], (k % n_steps)[keep], (k // n_steps)[keep]
 
 
+def _checked_events(events: tuple[np.ndarray, np.ndarray, np.ndarray], log: FlightLog,
+                    geometry: ArrayGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Given trigger events (t [s], step, cycle) in time order inside the log; ValueError naming what is wrong."""
+    te, step, cycle = (np.asarray(a).reshape(-1) for a in events)
+    if not (te.size == step.size == cycle.size):
+        raise ValueError(f"trigger events need t, step and cycle of one length, got {te.size}, {step.size}, "
+                         f"{cycle.size}")
+    if te.size and (not np.all(np.isfinite(te)) or np.any(np.diff(te) < 0)):
+        raise ValueError("trigger event times must be finite and in time order")
+    if te.size and (step.min() < 0 or step.max() >= len(geometry.steps)):
+        raise ValueError(f"trigger event steps must lie in 0..{len(geometry.steps) - 1}")
+    inside = (te >= log.t[0]) & (te <= log.t[-1])
+    return te[inside].astype(np.float64), step[inside].astype(np.int64), cycle[inside].astype(np.int64)
+
+
 def _rtk_at(log: FlightLog, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """RTK antenna position interpolated to t by fix epoch, position-quality code and interpolated-gap flag."""
     ok = np.all(np.isfinite(log.rtk_pos_enu), axis=1)
@@ -124,8 +139,15 @@ def stream_samples(t: np.ndarray, period: float) -> np.ndarray:
 
 
 def radar_timeline(log: FlightLog, geometry: ArrayGeometry, seed: int, *, include_off_sweep: bool = False,
-                   clock_ppm: float = 50.0, jitter: float = 20e-6, georef: str = "rtk") -> TriggerTimeline:
+                   clock_ppm: float = 50.0, jitter: float = 20e-6, georef: str = "rtk",
+                   events: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> TriggerTimeline:
     """Trigger timeline of the radar along the flown `log` (events off the sweeps dropped unless asked).
+
+    events: the radar's own trigger events (t [s] on the log's clock, step, cycle), as a radar that ran on this
+    flight fired them (the twin's virtual radar: hil.twin.virtual_radar.trigger_events); drawn from the
+    free-running clock model (trigger_times) otherwise. The trigger phase alone moves a small target's PSCR by
+    up to 2 dB at the shipped 0.5 m/s and 280 ms cycle (14 cm between one channel's A-scans along track), so a
+    comparison with a recorded flight has to use its triggers.
 
     georef: "rtk" places the scans at the RTK receiver's fixes interpolated to the trigger (the payload computer
     of seed 001 tags each A-scan so), "autopilot" at the flight controller's fused estimate of the reference
@@ -137,8 +159,11 @@ def radar_timeline(log: FlightLog, geometry: ArrayGeometry, seed: int, *, includ
         raise ValueError(f"georef must be one of {GEOREF_SOURCES}, got {georef!r}")
     if log.t.size < 2:
         raise ValueError("FlightLog needs at least 2 samples")
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 3]))
-    te, step, cycle = trigger_times(float(log.t[0]), float(log.t[-1]), geometry, rng, clock_ppm, jitter)
+    if events is None:
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 3]))
+        te, step, cycle = trigger_times(float(log.t[0]), float(log.t[-1]), geometry, rng, clock_ppm, jitter)
+    else:
+        te, step, cycle = _checked_events(events, log, geometry)
     j = np.clip(np.searchsorted(log.t, te, side="right") - 1, 0, log.t.size - 1)
     sweep = log.sweep[j].astype(np.int32)
     direction = log.direction[j].astype(np.int8)
