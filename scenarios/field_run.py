@@ -153,9 +153,9 @@ def synthesized_blocks(s, geometry, tl, *, per_block: int = SWEEPS_PER_BLOCK):
     """Yield (rows, SynthesisResult) of the timeline `tl` a block of sweeps at a time (module doc)."""
     from gprsar.forward.realisation_area import realisation_area
     from gprsar.forward.synthesize import synthesize
-    from hil.twin.virtual_radar import nominal_surface_ref
+    from gprsar.forward.noise_floor import nadir_surface_echo
 
-    ref = nominal_surface_ref(s.radar, s.scene, s.flight.height_agl)
+    ref = nadir_surface_echo(s.scene.layers[0].eps_r, s.flight.height_agl)
     for k, rows in enumerate(sweep_blocks(tl.sweep, per_block)):
         yield rows, synthesize(s.scene, s.radar, geometry, tl.tx_pos_true[rows], tl.rx_pos_true[rows],
                                tl.channel[rows], tl.q_body_to_enu[rows], seed=s.seed,

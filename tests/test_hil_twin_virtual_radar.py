@@ -20,8 +20,9 @@ from hil.radar.frame_format import AScanFrame
 from hil.radar.serial_link import SerialLink
 from hil.radar.settings import settings_for_preset
 from hil.twin.truth_history import TruthHistory
-from hil.twin.virtual_radar import (RadarClock, SynthesisSpec, VirtualRadar, _synthesize, nominal_surface_ref,
-                                    read_radar_truth, scenario_synthesis_spec, trigger_events)
+from gprsar.forward.noise_floor import nadir_surface_echo
+from hil.twin.virtual_radar import (RadarClock, SynthesisSpec, VirtualRadar, _synthesize, read_radar_truth,
+                                    scenario_synthesis_spec, trigger_events)
 from scenarios.schema import load_scenario
 
 pytestmark = pytest.mark.timeout(120)
@@ -48,7 +49,7 @@ def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose(tmp_path):
     for k in range(2001):  # hovering there from t = 0 to 2000 s
         hist.append(float(k), pos, np.zeros(3), q)
     spec = SynthesisSpec(s.scene, s.radar, s.radar.array, s.seed, realisation_area(s.area.bounds),
-                         nominal_surface_ref(s.radar, s.scene, 1.5))
+                         nadir_surface_echo(s.scene.layers[0].eps_r, 1.5))
     triggers = []
     clock = RadarClock(offset_s=500.0, drift_ppm=40.0)
     vr = VirtualRadar(spec, hist, clock=clock, on_trigger=lambda t, c: triggers.append((t, c)), workers=0)

@@ -147,3 +147,11 @@ def test_scenario_file_selects_the_noise_model_validated_on_load(tmp_path):
         with pytest.raises(ConfigError) as exc:
             load_scenario(path, override)
         assert key in [p.path for p in exc.value.problems], (override, exc.value.problems)
+
+
+def test_nadir_surface_echo_is_the_image_source_amplitude():
+    """|Gamma_0| / (2 h): eps_r 4 gives Gamma -1/3, so 1/9 per metre at 1.5 m; a height <= 0 is refused."""
+    assert nf.nadir_surface_echo(4.0, 1.5) == pytest.approx(1.0 / 9.0, rel=1e-12)
+    assert nf.nadir_surface_echo(9.0, 0.25) == pytest.approx(0.5 / 0.5, rel=1e-12)
+    with pytest.raises(ValueError, match="height must be > 0"):
+        nf.nadir_surface_echo(4.0, 0.0)

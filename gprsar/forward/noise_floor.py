@@ -114,7 +114,15 @@ def radar_equation_noise_rms(radar: RadarConfig, geometry: ArrayGeometry | None 
 def surface_peak_snr_db(radar: RadarConfig, height: float, eps_r: float,
                         geometry: ArrayGeometry | None = None) -> float:
     """Peak nadir surface echo to rms noise [dB] at antenna height [m] over a flat half-space eps_r."""
-    return 20 * math.log10(abs(nadir_reflection(eps_r)) / (2 * height) / radar_equation_noise_rms(radar, geometry))
+    return 20 * math.log10(nadir_surface_echo(eps_r, height) / radar_equation_noise_rms(radar, geometry))
+
+
+def nadir_surface_echo(eps_r: float, height: float) -> float:
+    """Amplitude [1/m] of the nadir echo of a flat half-space eps_r at antenna height [m]: |Gamma_0| / (2 h)
+    (the noise and coupling reference of a flight at its planned height)."""
+    if not height > 0:
+        raise ValueError(f"height must be > 0 m, got {height}")
+    return abs(nadir_reflection(eps_r)) / (2.0 * height)
 
 
 def flat_band_peak_snr(echo_power: float, power_density: float, observation_time: float, band_efficiency: float,

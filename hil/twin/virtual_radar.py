@@ -105,16 +105,11 @@ def _synthesize(spec: SynthesisSpec | None, tx: np.ndarray, rx: np.ndarray, chan
 def scenario_synthesis_spec(s: "Scenario") -> SynthesisSpec:
     """The virtual radar's synthesis of scenario `s`: its scene, radar and seed, its ground realised over the
     offline runner's area (gprsar.forward.realisation_area), the surface echo at the planned height [m]."""
+    from gprsar.forward.noise_floor import nadir_surface_echo
     from gprsar.forward.realisation_area import realisation_area
 
     return SynthesisSpec(s.scene, s.radar, s.radar.array, s.seed, realisation_area(s.area.bounds),
-                         nominal_surface_ref(s.radar, s.scene, s.flight.height_agl))
-
-
-def nominal_surface_ref(radar: RadarConfig, scene: Scene, height_agl: float) -> float:
-    """The nadir surface echo amplitude [1/m] at height_agl [m] over the first soil layer: |Gamma_0| / (2 h)."""
-    n0 = math.sqrt(scene.layers[0].eps_r)
-    return abs((1.0 - n0) / (1.0 + n0)) / (2.0 * height_agl)
+                         nadir_surface_echo(s.scene.layers[0].eps_r, s.flight.height_agl))
 
 
 @dataclass
