@@ -100,3 +100,21 @@ def test_command_log_file_and_replay_to_a_flight_log(ap, tmp_path):
     path.write_text(path.read_text() + '{"step": -3, "name": "arm", "args": []}\n')
     with pytest.raises(CommandLogError, match=":5:"):
         read_command_log(path)
+
+
+def test_scenario_acceleration_limit_reaches_the_twin_guidance():
+    """flight.accel_max of a scenario is what the twin's guidance flies (and what a replay flies), as the
+    offline reference does; an explicit GuidanceConfig is copied, never mutated."""
+    import dataclasses
+
+    from hil.twin.core_factory import scenario_twin_setup
+    from scenarios.schema import load_scenario
+    from sim.flight.guidance import GuidanceConfig
+
+    s = load_scenario("scenarios/regress-small.toml", {"flight.accel_max": 0.8})
+    setup = scenario_twin_setup(s)
+    assert setup.accel_max == 0.8
+    assert build_autopilot(setup).guidance.config.accel_max == 0.8
+    given = GuidanceConfig(accel_max=0.3)
+    ap = build_autopilot(dataclasses.replace(setup), given)
+    assert ap.guidance.config.accel_max == 0.3 and ap.guidance.config is not given and given.ground_agl == 0.13

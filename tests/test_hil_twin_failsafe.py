@@ -145,7 +145,7 @@ def test_data_link_loss(flying, action):
 
 def test_failsafe_unit_timing():
     """Never heard: nothing; silence up to COM_DL_LOSS_T: nothing; then the action once; back: announced."""
-    params = ParamTable(default_params(cruise_speed=1, takeoff_alt=2, rtl_alt=5, acc_rad=0.3, land_speed=0.5))
+    params = ParamTable(default_params(cruise_speed=1, takeoff_alt=2, rtl_alt=5, acc_rad=0.3, land_speed=0.5, acc_hor=0.5))
     assert params.get("COM_DL_LOSS_T") == 10 and params.get("NAV_DLL_ACT") == 0  # PX4 defaults
     params.set_from_wire(params.find("NAV_DLL_ACT", -1), 2, 9)
     fs = DataLinkFailsafe(params)

@@ -3,6 +3,7 @@ virtual radar (forward model + radar device on a pseudo-terminal)."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tty
 from dataclasses import dataclass
@@ -23,9 +24,10 @@ from sim.plan.battery import BatterySpec
 
 def build_autopilot(setup: TwinSetup, guidance: GuidanceConfig | None = None) -> Autopilot:
     """The twin's autopilot on a fresh core standing at setup.start_xy: what the MAVLink vehicle flies, and
-    what sim.flight.mission_flight replays a command log on."""
+    what sim.flight.mission_flight replays a command log on (guidance limits: `guidance`, else the defaults
+    with setup.accel_max)."""
     core = make_twin_core(setup)
-    cfg = guidance or GuidanceConfig()
+    cfg = dataclasses.replace(guidance) if guidance is not None else GuidanceConfig(accel_max=setup.accel_max)
     cfg.ground_agl = ground_clearance(core.airframe)
     return Autopilot(core, Guidance(setup.start_xy[0], setup.start_xy[1], setup.yaw, cfg))
 

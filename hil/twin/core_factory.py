@@ -44,6 +44,7 @@ class TwinSetup:
     physics_dt: float = 0.002
     ground_half_extent: float = 40.0  # MuJoCo ground around the start [m]
     array: str = "array-3x4"
+    accel_max: float = 0.5  # the guidance's horizontal acceleration limit [m/s^2] (PX4 MPC_ACC_HOR on the wire)
 
 
 def scenario_twin_setup(s: "Scenario") -> TwinSetup:
@@ -51,7 +52,8 @@ def scenario_twin_setup(s: "Scenario") -> TwinSetup:
     from scenarios import component_configs as cc
 
     return TwinSetup(terrain=s.scene.terrain, wind=cc.wind_config(s), rtk=cc.rtk_config(s),
-                     rangefinder=cc.rangefinder_config(s), imu=cc.imu_config(s), seed=s.seed)
+                     rangefinder=cc.rangefinder_config(s), imu=cc.imu_config(s), seed=s.seed,
+                     accel_max=s.flight.accel_max)
 
 
 def ground_clearance(airframe: Airframe) -> float:

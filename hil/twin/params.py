@@ -19,15 +19,15 @@ class Param:
 
 
 def default_params(*, cruise_speed: float, takeoff_alt: float, rtl_alt: float, acc_rad: float,
-                   land_speed: float) -> list[Param]:
-    """The parameters a GCS asks of a PX4 multicopter (speeds m/s, heights m)."""
+                   land_speed: float, acc_hor: float) -> list[Param]:
+    """The parameters a GCS asks of a PX4 multicopter (speeds m/s, heights m, acceleration m/s^2)."""
     i = MAV_PARAM_TYPE_INT32
     return [Param("SYS_AUTOSTART", 4001, i), Param("MAV_SYS_ID", 1, i), Param("MAV_TYPE", 2, i),
             Param("SYS_HITL", 0, i), Param("COM_RC_IN_MODE", 4, i), Param("NAV_DLL_ACT", 0, i),
             Param("COM_DL_LOSS_T", 10, i),
             Param("MIS_TAKEOFF_ALT", takeoff_alt), Param("MPC_XY_CRUISE", cruise_speed),
             Param("MPC_LAND_SPEED", land_speed), Param("RTL_RETURN_ALT", rtl_alt),
-            Param("NAV_ACC_RAD", acc_rad), Param("BAT_N_CELLS", 6, i), Param("BAT_CAPACITY", 0.0),
+            Param("NAV_ACC_RAD", acc_rad), Param("MPC_ACC_HOR", acc_hor), Param("BAT_N_CELLS", 6, i), Param("BAT_CAPACITY", 0.0),
             Param("EKF2_RNG_CTRL", 1, i), Param("MPC_ALT_MODE", 2, i)]
 
 

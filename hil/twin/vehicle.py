@@ -107,7 +107,8 @@ class TwinVehicle:
         self.params = ParamTable(default_params(cruise_speed=g.config.cruise_speed,
                                                 takeoff_alt=g.config.takeoff_agl, rtl_alt=g.config.rtl_agl,
                                                 acc_rad=g.config.acceptance_radius,
-                                                land_speed=g.config.descent_speed))
+                                                land_speed=g.config.descent_speed,
+                                                acc_hor=g.config.accel_max))
         self.mission = MissionServer(self.mav, self._on_mission)
         self.failsafe = DataLinkFailsafe(self.params)
         s = driver.state
@@ -244,7 +245,8 @@ class TwinVehicle:
         with self.lock:
             self.autopilot.configure({"takeoff_agl": p.get("MIS_TAKEOFF_ALT"), "rtl_agl": p.get("RTL_RETURN_ALT"),
                                       "acceptance_radius": p.get("NAV_ACC_RAD"),
-                                      "descent_speed": p.get("MPC_LAND_SPEED")})
+                                      "descent_speed": p.get("MPC_LAND_SPEED"),
+                                      "accel_max": p.get("MPC_ACC_HOR")})
 
     # ----- mission / modes
     def _on_mission(self, items: list[Item]) -> None:
