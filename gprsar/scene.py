@@ -124,6 +124,14 @@ class Target:
     yaw_deg: float = 0.0  # rotation about z from the +x axis [deg]
     tilt_deg: float = 0.0  # tilt of the top face from horizontal [deg]
     id: str = ""  # short identifier, e.g. "i", "xv"; defaults to the label
+    # layered interior of a dielectric disk, box or standing cylinder, top to bottom: (thickness [m], eps_r [-])
+    # per layer, thicknesses summing to `height` (e.g. a pressure plate over an air gap over the charge);
+    # empty: homogeneous eps_r
+    interior: tuple[tuple[float, float], ...] = ()
+
+    def interior_layers(self) -> tuple[tuple[float, float], ...]:
+        """(thickness [m], eps_r [-]) of the layers under the top face, top to bottom (one if homogeneous)."""
+        return self.interior if self.interior else ((self.vertical_extent(), self.eps_r),)
 
     def footprint_half_extents(self) -> tuple[float, float]:
         """Half sizes (along x, along y) [m] of the axis-aligned box that holds the target's horizontal footprint."""

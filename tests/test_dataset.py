@@ -41,6 +41,8 @@ def make_scene() -> Scene:
         Target(label="PMN-1", shape="disk", x=0.5, y=1.25, depth=0.05, diameter=0.112, height=0.056, id="i"),
         Target(label="wood box", shape="box", x=-0.3, y=2.0, depth=0.1, material="dielectric", eps_r=2.1,
                sigma=1e-3, length=0.2, width=0.1, height=0.07, yaw_deg=30.0, tilt_deg=5.0, id="xv"),
+        Target(label="PMN layered", shape="disk", x=0.9, y=0.4, depth=0.03, material="dielectric", eps_r=6.0,
+               diameter=0.115, height=0.046, interior=((0.004, 6.0), (0.008, 1.4), (0.034, 5.0)), id="iv"),
         Target(label="pipe", shape="cylinder", x=0.0, y=0.0, depth=0.2, diameter=0.05, length=0.6, yaw_deg=90.0),
     )
     return Scene(

@@ -18,6 +18,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
@@ -490,6 +491,81 @@ def test_3d_lying_pipe_echo(pipe3d):
     """
     r = _target_3d(pipe3d, "pipe", LYING_DEPTH)
     _assert_target_3d(r)
+
+
+# ---------------------------------------------------------------- 3D: gprMax's PMN voxel model, 2 mm cells
+PMN_DEPTH = 0.03  # top of the mine below the surface [m]
+
+
+def landmine_model(name: str) -> Path:
+    """gprMax's voxel landmine model NAME at 2 mm (toolboxes/LandmineModels of the pinned gprMax)."""
+    import gprMax
+
+    return Path(gprMax.__file__).resolve().parent / "toolboxes" / "LandmineModels" / f"{name}_2x2x2.h5"
+
+
+@pytest.fixture(scope="module")
+def pmn3d(tmp_path_factory):
+    """The PMN voxel model (and the same without its metal parts) top 3 cm deep in the half-space of
+    fdtd_3d_disk.toml, against the ray model's layered disk of it (gprsar.fdtd.voxel_layers), on 2 mm cells."""
+    from gprsar.fdtd.voxel_layers import voxel_interior, with_material_replaced
+
+    sc, radar = scene_file("fdtd_3d_disk")
+    half = without_targets(sc)
+    geo = landmine_model("PMN")
+    nometal = with_material_replaced(geo, tmp_path_factory.mktemp("pmn"), "pec", "rubber")
+    with h5py.File(geo, "r") as f:
+        ext = np.array(f["data"].shape) * ST3_FINE.dx
+    corner = (-ext[0] / 2, -ext[1] / 2, -PMN_DEPTH - ext[2])  # the array's top slice is the mine's top
+    tx0, rx0 = np.array([0.0, -SEP / 2, H3]), np.array([0.0, SEP / 2, H3])
+    models = {"free": build_model(free_space(sc), tx0, rx0, EXT3, ST3_FINE, title="free"),
+              "halfspace": build_model(half, tx0, rx0, EXT3, ST3_FINE, title="halfspace"),
+              "pmn": build_model(half, tx0, rx0, EXT3, ST3_FINE, title="pmn", voxels=((geo, corner),)),
+              "pmn_nometal": build_model(half, tx0, rx0, EXT3, ST3_FINE, title="pmn", voxels=((nometal, corner),))}
+    runs = run_models(models, timeout_s=1800)
+    note("runtime_3d_pmn_2mm_s", sum(r.wall_s for r in runs.values()))
+    tx, rx = models["free"].tx_enu, models["free"].rx_enu
+    t = radar.t0 + radar.dt * np.arange(radar.n_samples)
+    fd = {"surface": resample(runs["free"].t, runs["halfspace"].trace - runs["free"].trace, t)}
+    fd.update({k: resample(runs["free"].t, runs[k].trace - runs["halfspace"].trace, t) for k in ("pmn", "pmn_nometal")})
+    v = voxel_interior(geo)
+    layered = Target("pmn", "disk", 0.0, 0.0, PMN_DEPTH, material="dielectric", eps_r=v.layers[0][1],
+                     diameter=v.diameter, height=v.height, interior=v.layers)
+    plain = replace(layered, eps_r=3.0, interior=())  # the homogeneous plastic disk the scenarios had
+    ref = ray_trace(half, radar, tx, rx)[1]
+    ray = {"surface": ref, "pmn_nometal": ray_trace(replace(half, targets=(layered,)), radar, tx, rx)[1] - ref,
+           "plain": ray_trace(replace(half, targets=(plain,)), radar, tx, rx)[1] - ref}
+    ray["pmn"] = ray["pmn_nometal"]
+    rayf = {k: MU0 * ST3_FINE.dx / (4 * math.pi) * dipole_field(y, radar.dt, 3) for k, y in ray.items()}
+    return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=rayf, sc=sc, fc=radar.ricker_fc, tx=tx, rx=rx, voxel=v)
+
+
+@pytest.mark.timeout(PIPE3D_TIMEOUT_S)
+def test_3d_pmn_layered_disk_matches_its_dielectric_structure(pmn3d):
+    """The PMN's dielectric structure (rubber plate, 8 mm air gap, charge and case; its metal parts made rubber)
+    against the layered disk the forward model makes of it: echo within 1.5 dB, the waveform alike. The
+    whole PMN echoes stronger still: its metal band (a ring of 11.4 cm diameter, 8 mm tall, round the
+    pressure plate) is not in the forward model (measured and noted, README)."""
+    d = pmn3d
+    n = math.sqrt(d["sc"].layers[0].eps_r)
+    ws = echo_window(_surface_time(d), 0.7 * NS, 0.7 * NS)
+    wb = echo_window(_surface_time(d) + 2 * PMN_DEPTH * n / C0, 0.6 * NS, 1.0 * NS)
+    a_s_f = pick_envelope_peak(d["t"], d["fdtd"]["surface"], ws)[1]
+    a_s_r = pick_envelope_peak(d["t"], d["rayf"]["surface"], ws)[1]
+    out = {}
+    for key in ("pmn", "pmn_nometal"):
+        out[key] = amplitude_ratio_db(pick_envelope_peak(d["t"], d["fdtd"][key], wb)[1], a_s_f)
+        note(f"3d_{key}_over_surface_fdtd_db", out[key])
+    for key in ("pmn_nometal", "plain"):
+        out[f"ray_{key}"] = amplitude_ratio_db(pick_envelope_peak(d["t"], d["rayf"][key], wb)[1], a_s_r)
+        note(f"3d_ray_{key}_over_surface_db", out[f"ray_{key}"])
+    fw, rw = windowed(d["t"], d["fdtd"]["pmn_nometal"], wb), windowed(d["t"], d["rayf"]["pmn_nometal"], wb)
+    corr = waveform_correlation(fw, rw, d["dt"], 0.1 * NS)
+    note("3d_pmn_nometal_correlation", corr)
+    note("3d_pmn_metal_parts_db", out["pmn"] - out["pmn_nometal"])
+    assert abs(out["ray_pmn_nometal"] - out["pmn_nometal"]) <= 1.5, out
+    assert corr >= 0.9
+    assert out["ray_pmn_nometal"] - out["ray_plain"] >= 3.0, out  # the air gap: the plain disk is far too weak
 
 
 def test_bem_sphere_backscatter_matches_mie():

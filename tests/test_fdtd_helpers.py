@@ -202,3 +202,72 @@ def test_run_models_runs_side_by_side_and_keeps_keys(monkeypatch):
         run_models({"a": "7", "b": "bad"}, workers=2)
     with pytest.raises(ValueError, match="workers"):
         run_models({"a": "1"}, workers=0)
+
+
+def _voxel_file(tmp_path, data: np.ndarray):
+    """A gprMax-style voxel target (int16 indices, material_keys, JSON database beside it), 2 mm cells."""
+    import json
+
+    import h5py
+
+    db = {"materials": {"pec": {"base": {"relative_permittivity": 1.0, "electric_conductivity_s_per_m": "inf"}},
+                        "freespace": {"base": {"relative_permittivity": 1.0, "electric_conductivity_s_per_m": 0.0}},
+                        "rubber": {"base": {"relative_permittivity": 6.0, "electric_conductivity_s_per_m": 0.0}},
+                        "plastic": {"base": {"relative_permittivity": 3.0, "electric_conductivity_s_per_m": 0.0}}}}
+    (tmp_path / "mine_materials.json").write_text(json.dumps(db))
+    path = tmp_path / "mine_2x2x2.h5"
+    with h5py.File(path, "w") as f:
+        f["data"] = data.astype(np.int16)
+        f["material_keys"] = np.array([b"pec", b"freespace", b"rubber", b"plastic"])
+        f.attrs["dx_dy_dz"] = np.array([0.002, 0.002, 0.002])
+        f.attrs["MaterialDatabase"] = "mine_materials"
+    return path
+
+
+def test_voxel_interior_of_a_plate_gap_charge_mine(tmp_path):
+    """Slices of one mixture merge into a layer (CRIM index), metal is left out and reported, -1 is not the mine."""
+    from gprsar.fdtd.voxel_layers import voxel_interior, with_material_replaced
+
+    d = np.full((10, 10, 9), -1)
+    d[:, :, 0] = -1  # an empty slice under the mine
+    d[:, :, 1:5] = 3  # plastic charge, 8 mm
+    d[:, :, 5:7] = 1  # air gap, 4 mm
+    d[4:6, 4:6, 5] = 0  # a metal part in the gap (4 of its 100 cells)
+    d[:, :, 7:9] = 2  # rubber plate, 4 mm on top
+    v = voxel_interior(_voxel_file(tmp_path, d))
+    assert v.height == pytest.approx(0.016) and v.diameter == pytest.approx(math.sqrt(4 * 100 * 4e-6 / math.pi))
+    assert [h for h, _ in v.layers] == pytest.approx([0.004, 0.004, 0.008])
+    assert [e for _, e in v.layers] == pytest.approx([6.0, 1.0, 3.0])
+    assert v.metal_fraction == pytest.approx((0.0, 0.02, 0.0))
+    clean = with_material_replaced(tmp_path / "mine_2x2x2.h5", tmp_path / "clean", "pec", "freespace")
+    assert voxel_interior(clean).metal_fraction == pytest.approx((0.0, 0.0, 0.0))
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="no target cell"):
+        voxel_interior(_voxel_file(tmp_path / "empty", np.full((2, 2, 2), -1)))
+
+
+def test_build_model_layered_target_and_voxels(tmp_path):
+    """A layered disk is one cylinder per layer, each its own material; a voxel target is read at its snapped
+    corner; voxels need a 3D model and their database beside them."""
+    tg = Target("m", "disk", 0.0, 0.0, 0.03, material="dielectric", eps_r=6.0, diameter=0.1, height=0.016,
+                interior=((0.004, 6.0), (0.004, 1.0), (0.008, 3.0)))
+    sc = Scene(layers=(SoilLayer(4.0, 0.0),), targets=(tg,))
+    st = FdtdSettings(dx=0.002, pml_cells=10, time_window=4e-9, fc=1.2e9, dims=3)
+    ext = (-0.16, 0.16, -0.16, 0.16, -0.16, 0.24)
+    tx, rx = np.array([0, -0.02, 0.2]), np.array([0, 0.02, 0.2])
+    m = build_model(sc, tx, rx, ext, st)
+    cyl = [ln for ln in m.text.splitlines() if ln.startswith("#cylinder")]
+    mats = [ln for ln in m.text.splitlines() if ln.startswith("#material") and "target0_" in ln]
+    assert len(cyl) == 3 and [ln.split()[1] for ln in mats] == ["6", "1", "3"]
+    z = [(float(c.split()[3]), float(c.split()[6])) for c in cyl]  # (bottom, top) in FDTD z
+    assert z[0][1] - z[0][0] == pytest.approx(0.004) and z[1][1] == pytest.approx(z[0][0])
+    assert z[2][0] == pytest.approx(z[0][1] - 0.016)
+    geo = _voxel_file(tmp_path, np.zeros((4, 4, 4)))
+    mv = build_model(Scene(layers=(SoilLayer(4.0, 0.0),)), tx, rx, ext, st, voxels=((geo, (-0.0041, 0.0, -0.05)),))
+    line = mv.text.splitlines()[-1]
+    assert line.startswith("#geometry_objects_read: 0.176000 0.180000 0.130000 ") and line.endswith(" mine_materials")
+    with pytest.raises(ValueError, match="3D"):
+        build_model(Scene(layers=(SoilLayer(4.0, 0.0),)), tx, rx, (-0.2, 0.2, -0.2, 0.3), FdtdSettings(dims=2),
+                    voxels=((geo, (0, 0, 0)),))
+    with pytest.raises(ValueError, match="not found"):
+        build_model(Scene(), tx, rx, ext, st, voxels=((tmp_path / "none.h5", (0, 0, 0)),))

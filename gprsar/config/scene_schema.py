@@ -116,6 +116,11 @@ TARGET = Table("targets", (
           ge=0.0, le=10.0),
     Field("yaw_deg", "float", "rotation about z from the +x axis", "deg", default=0.0, ge=-360.0, le=360.0),
     Field("tilt_deg", "float", "tilt of the top face from horizontal", "deg", default=0.0, ge=0.0, le=90.0),
+    Field("interior_thickness", "list[float]", "layered interior of a dielectric disk, box or standing cylinder: "
+          "thickness of each layer, top to bottom, summing to height (with interior_eps_r)", "m", default=None,
+          default_doc="homogeneous (eps_r)", gt=0.0, le=5.0),
+    Field("interior_eps_r", "list[float]", "relative permittivity of each interior layer, top to bottom (an air "
+          "gap is 1)", default=None, default_doc="homogeneous (eps_r)", ge=1.0, le=81.0),
 ))
 TARGETS = TableArray("targets", TARGET, doc="Buried objects, one [[targets]] table each.")
 
@@ -310,6 +315,7 @@ def _check_target_keys(t: dict[str, Any], raw_t: dict[str, Any], p: str, report:
                 report.add(f"{p}.{key}", f"no '{key}' for shape \"{shape}\" (it uses "
                            f"{', '.join(sorted(_SHAPE_ALLOWED[shape]))})", describe(raw_t[key]),
                            "remove the key or change the shape")
+    _check_interior(t, raw_t, p, report)
     if valid(material):
         if material == "dielectric" and t["eps_r"] is None:
             report.add(f"{p}.eps_r", "a relative permittivity >= 1 for a dielectric target",
@@ -319,6 +325,32 @@ def _check_target_keys(t: dict[str, Any], raw_t: dict[str, Any], p: str, report:
                 if key in raw_t:
                     report.add(f"{p}.{key}", f"no '{key}' for a metal target", describe(raw_t[key]),
                                "set material = \"dielectric\" or remove the key")
+
+
+def _check_interior(t: dict[str, Any], raw_t: dict[str, Any], p: str, report: Report) -> None:
+    """A layered interior: both lists, of one length, on a dielectric disk / box / standing cylinder, summing to
+    its height."""
+    th, ep = t["interior_thickness"], t["interior_eps_r"]
+    if th is None and ep is None:
+        return
+    if (th is None) != (ep is None):
+        missing = "interior_eps_r" if ep is None else "interior_thickness"
+        report.add(f"{p}.{missing}", "interior_thickness and interior_eps_r together", "only the other one")
+        return
+    if not valid(th, ep):
+        return
+    if len(th) != len(ep) or not th:
+        report.add(f"{p}.interior_eps_r", f"one eps_r per interior layer ({len(th)})", f"{len(ep)} values")
+    if valid(t["material"]) and t["material"] != "dielectric":
+        report.add(f"{p}.interior_thickness", "a layered interior on a dielectric target only",
+                   f"material {t['material']!r}")
+    lying = t["shape"] == "cylinder" and t["length"] is not None
+    if valid(t["shape"]) and (t["shape"] not in ("disk", "box", "cylinder") or lying):
+        report.add(f"{p}.interior_thickness", "a layered interior on a disk, box or standing cylinder",
+                   f"shape {t['shape']!r}" + (" lying (length given)" if lying else ""))
+    if valid(t["height"]) and t["height"] is not None and th and abs(sum(th) - t["height"]) > 1e-6:
+        report.add(f"{p}.interior_thickness", f"layer thicknesses summing to height {fmt(t['height'])} m",
+                   f"{fmt(sum(th))} m")
 
 
 def targets_overlap(a: Target, b: Target) -> bool:
@@ -341,6 +373,8 @@ def build_target(t: dict[str, Any]) -> Target:
         diameter=t["diameter"] or 0.0, height=t["height"] or 0.0, length=t["length"] or 0.0,
         width=t["width"] or 0.0, yaw_deg=t["yaw_deg"], tilt_deg=t["tilt_deg"],
         id=t["id"] if t["id"] is not None else t["label"],
+        interior=tuple(zip((float(v) for v in t["interior_thickness"]), (float(v) for v in t["interior_eps_r"])))
+        if t.get("interior_thickness") and t.get("interior_eps_r") else (),
     )
 
 
@@ -434,6 +468,8 @@ def target_to_dict(t: Target) -> dict[str, Any]:
     d |= {k: getattr(t, k) for k in sizes}
     if t.material == "dielectric":
         d |= {"eps_r": t.eps_r, "sigma": t.sigma}
+    if t.interior:
+        d |= {"interior_thickness": [h for h, _ in t.interior], "interior_eps_r": [e for _, e in t.interior]}
     return d | {"yaw_deg": t.yaw_deg, "tilt_deg": t.tilt_deg}
 
 
@@ -476,6 +512,8 @@ def targets_file_to_toml(targets: tuple[Target, ...], name: str, description: st
 def _try_target(t: dict[str, Any]) -> Target | None:
     needed = ("label", "shape", "x", "y", "depth", "material", "yaw_deg", "tilt_deg")
     if not valid(*(t[k] for k in needed)) or not valid(t["diameter"], t["height"], t["length"], t["width"]):
+        return None
+    if not valid(t["interior_thickness"], t["interior_eps_r"]):
         return None
     shape = t["shape"]
     sizes = list(_SHAPE_SIZES[shape]) + (["length" if t["length"] is not None else "height"]

@@ -98,8 +98,12 @@ def _snap(v: float, dx: float) -> float:
 
 
 def build_model(scene: Scene, tx_enu: np.ndarray, rx_enu: np.ndarray, extent: tuple[float, ...],
-                settings: FdtdSettings, *, pec_ground: bool = False, title: str = "gprsar fdtd") -> FdtdModel:
-    """gprMax input for `scene` probed from tx_enu to rx_enu [m]; extent (y0, y1, z0, z1) in 2D or (x0, x1, y0, y1, z0, z1) in 3D [m]."""
+                settings: FdtdSettings, *, pec_ground: bool = False, title: str = "gprsar fdtd",
+                voxels: tuple[tuple[str | Path, tuple[float, float, float]], ...] = ()) -> FdtdModel:
+    """gprMax input for `scene` probed from tx_enu to rx_enu [m]; extent (y0, y1, z0, z1) in 2D or (x0, x1, y0, y1, z0, z1) in 3D [m].
+
+    voxels (3D): gprMax voxel targets (HDF5 geometry, its JSON material database beside it, e.g. gprMax's
+    LandmineModels) placed with the lower corner of their array at an ENU point [m], snapped to the grid."""
     _check_scene(scene)
     s = settings
     if s.dims not in (2, 3):
@@ -187,12 +191,35 @@ def build_model(scene: Scene, tx_enu: np.ndarray, rx_enu: np.ndarray, extent: tu
         top += lay.thickness
     for k, tg in enumerate(scene.targets):
         lines += _target_lines(tg, k, fx, s.dims)
+    for path, corner in voxels:
+        if s.dims != 3:
+            raise ValueError("voxel targets need a 3D model")
+        path = Path(path).resolve()
+        if not path.exists():
+            raise ValueError(f"voxel geometry {path} not found")
+        with h5py.File(path, "r") as f:
+            db = str(f.attrs.get("MaterialDatabase", ""))
+            cell = np.asarray(f.attrs["dx_dy_dz"], dtype=np.float64)
+        if not (path.with_name(f"{db}.json").exists() and np.allclose(cell, dx)):
+            raise ValueError(f"voxel geometry {path}: needs {db}.json beside it and {dx} m cells (has {cell})")
+        p = [_snap(v, dx) for v in fx(np.asarray(corner, dtype=np.float64))]
+        lines.append(f"#geometry_objects_read: {p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {path} {db}")
     n_cells = int(np.prod([round(size[a] / dx) for a in axes]))
     return FdtdModel("\n".join(lines) + "\n", tx, rx, "Ez" if s.dims == 2 else "Ex", s, n_cells)
 
 
 def _target_lines(tg: Target, k: int, fx, dims: int) -> list[str]:
-    """gprMax geometry lines of one target (metal -> pec, dielectric -> its own material)."""
+    """gprMax geometry lines of one target (metal -> pec, dielectric -> its own material; a layered interior ->
+    one slab per layer, top to bottom)."""
+    if tg.interior:
+        if tg.material != "dielectric":
+            raise ValueError(f"target {tg.label!r}: a layered interior needs a dielectric target")
+        out, top = [], 0.0
+        for j, (h, eps) in enumerate(tg.interior):
+            layer = replace(tg, depth=tg.depth + top, height=h, eps_r=eps, interior=())
+            out += [line.replace(f"target{k}", f"target{k}_{j}") for line in _target_lines(layer, k, fx, dims)]
+            top += h
+        return out
     if tg.material == "metal":
         mat, out = "pec", []
     else:

@@ -14,6 +14,11 @@ Every target is turned into subsurface "items" (a `ScattererSet`) that the synth
   through the top face, the two-way loss inside the target and an extra delay 2 H (n_target - n_soil) / c for the
   thickness H traversed at the target's speed (vertical-path approximation: refraction at the target's top face
   is neglected). Metal targets have no bottom echo.
+- A layered interior (Target.interior: a real mine's pressure plate, air gap and charge, e.g. reduced from
+  gprMax's voxel models by gprsar.fdtd.voxel_layers) gives one face per interface, top to bottom: Gamma_k =
+  (n_above - n_below) / (n_above + n_below), times the two-way transmissions (1 - Gamma_j^2) of the interfaces
+  above, with the delay and loss of the layers above (the homogeneous target is the one-layer case). Primary
+  reflections only: no multiples inside the layers.
 - Lying cylinders (length > 0, axis along yaw) use the upper half surface as a height field (curved facets);
   their bottom echo uses the lower half. Top-face tilt `tilt_deg` tilts disks and boxes about their long axis
   (yaw direction). The interior of boxes/disks is not meshed (no internal multiples).
@@ -148,8 +153,6 @@ def target_scatterers(scene: Scene, target: Target, index: int, facet_size: floa
         raise ValueError(f"target {target.label!r}: eps_r must be >= 1")
     n_t = math.sqrt(target.eps_r)
     g_top = -1.0 if metal else (n_s - n_t) / (n_s + n_t)
-    g_bot = (n_t - n_s) / (n_t + n_s)
-    a_t = 0.0 if metal else attenuation_constant(target.eps_r, target.sigma, f_centre)
     a_s = attenuation_constant(soil.eps_r, soil.sigma, f_centre)
     yaw = math.radians(target.yaw_deg)
     eu = np.array([math.cos(yaw), math.sin(yaw)])  # long axis
@@ -233,16 +236,35 @@ def target_scatterers(scene: Scene, target: Target, index: int, facet_size: floa
         return x, y, z_top + dz, gv * ev[0], gv * ev[1]
 
     x, y, z, gx, gy = to_enu(u, v, dz_top, gv_top)
-    top = make_set(x, y, z, z_if, g_top, gx=gx, gy=gy, area=du, axis=axis, rho=rho, owner=index,
-                   pec_cyl_radius=R if (lying and metal) else 0.0, n_host=n_s)
     if metal:
-        return top
-    xb, yb, zb, gxb, gyb = to_enu(u, v, dz_bot, gv_bot)
-    extra_tau = 2.0 * thick * (n_t - n_s) / C0
-    extra_loss = 2.0 * thick * (a_t - a_s)
-    bot = make_set(xb, yb, zb, z_if, g_bot * (1.0 - g_top**2), gx=gxb, gy=gyb, area=du,
-                   extra_tau=extra_tau, extra_loss=extra_loss, axis=axis, rho=rho, owner=index)
-    return ScattererSet.concat([top, bot])
+        return make_set(x, y, z, z_if, g_top, gx=gx, gy=gy, area=du, axis=axis, rho=rho, owner=index,
+                        pec_cyl_radius=R if lying else 0.0, n_host=n_s)
+    if target.interior and lying:
+        raise ValueError(f"target {target.label!r}: a layered interior needs a disk, box or standing cylinder")
+    # one face per interface, top to bottom: soil -> layer 1 -> ... -> layer n -> soil (module doc)
+    layers = target.interior_layers() if not lying else ((None, target.eps_r),)
+    n_above, depth_in, tau, loss, trans = n_s, np.zeros(u.size), 0.0, 0.0, 1.0
+    faces = []
+    for k in range(len(layers) + 1):
+        n_below = math.sqrt(layers[k][1]) if k < len(layers) else n_s
+        g = (n_above - n_below) / (n_above + n_below)
+        last = k == len(layers)
+        if g != 0.0:
+            dz, gv = (dz_bot, gv_bot) if last else (dz_top - depth_in, gv_top)
+            xf, yf, zf, gxf, gyf = to_enu(u, v, dz, gv)
+            faces.append(make_set(xf, yf, zf, z_if, g * trans, gx=gxf, gy=gyf, area=du, extra_tau=tau,
+                                  extra_loss=loss, axis=axis, rho=rho, owner=index, n_host=n_s))
+        if last:
+            break
+        h = thick if layers[k][0] is None else np.full(u.size, layers[k][0])
+        n_k = n_below
+        a_k = attenuation_constant(layers[k][1], target.sigma, f_centre)
+        tau = tau + 2.0 * h * (n_k - n_s) / C0
+        loss = loss + 2.0 * h * (a_k - a_s)
+        depth_in = depth_in + h
+        trans *= 1.0 - g * g
+        n_above = n_k
+    return ScattererSet.concat(faces)
 
 
 def scene_target_scatterers(scene: Scene, facet_size: float, f_centre: float) -> ScattererSet:

@@ -79,7 +79,7 @@ _SCAN_UNITS = {
 }
 
 # columns of /truth/targets: every field of gprsar.scene.Target (tests check the lists stay complete)
-TARGET_STR_COLUMNS = ("label", "id", "shape", "material")
+TARGET_STR_COLUMNS = ("label", "id", "shape", "material", "interior")  # interior: JSON [[thickness m, eps_r], ...]
 TARGET_FLOAT_COLUMNS = ("x", "y", "depth", "eps_r", "sigma", "diameter", "height", "length", "width",
                         "yaw_deg", "tilt_deg")
 _TARGET_UNITS = {"x": "m", "y": "m", "depth": "m", "eps_r": "1", "sigma": "S/m", "diameter": "m", "height": "m",
@@ -130,10 +130,21 @@ def targets_to_table(targets: Sequence[Target]) -> dict[str, np.ndarray]:
     """Column table of targets (str columns as object arrays, float columns float64; sizes in m, angles deg)."""
     table: dict[str, np.ndarray] = {}
     for name in TARGET_STR_COLUMNS:
-        table[name] = np.array([str(getattr(t, name)) for t in targets], dtype=object)
+        text = (lambda t: json.dumps([list(layer) for layer in t.interior])) if name == "interior" else \
+            (lambda t, name=name: str(getattr(t, name)))
+        table[name] = np.array([text(t) for t in targets], dtype=object)
     for name in TARGET_FLOAT_COLUMNS:
         table[name] = np.array([float(getattr(t, name)) for t in targets], dtype=np.float64)
     return table
+
+
+def _interior_from_text(text: str) -> tuple[tuple[float, float], ...]:
+    """A target's layered interior from its /truth/targets JSON text; DatasetFormatError if it is not one."""
+    try:
+        layers = json.loads(text) if text else []
+        return tuple((float(h), float(e)) for h, e in layers)
+    except (ValueError, TypeError) as exc:
+        raise DatasetFormatError(f"/truth/targets interior is not a list of [thickness, eps_r]: {text!r}") from exc
 
 
 def targets_from_table(table: Mapping[str, Any]) -> tuple[Target, ...]:
@@ -152,7 +163,8 @@ def targets_from_table(table: Mapping[str, Any]) -> tuple[Target, ...]:
         for name in TARGET_STR_COLUMNS:
             if name in table:
                 v = table[name][i]
-                kw[name] = v.decode() if isinstance(v, bytes) else str(v)
+                v = v.decode() if isinstance(v, bytes) else str(v)
+                kw[name] = _interior_from_text(v) if name == "interior" else v
         for name in TARGET_FLOAT_COLUMNS:
             if name in table:
                 kw[name] = float(table[name][i])
@@ -177,7 +189,10 @@ def scene_from_dict(d: Mapping[str, Any]) -> Scene:
             terrain=Terrain(**terrain),
             surface=Surface(**d.get("surface", {})),
             clutter=Clutter(**d.get("clutter", {})),
-            targets=tuple(Target(**t) for t in d.get("targets", [])),
+            targets=tuple(Target(**(dict(t) | ({"interior": tuple(tuple(float(x) for x in layer)
+                                                                         for layer in t["interior"])}
+                                                  if "interior" in t else {})))
+                          for t in d.get("targets", [])),
             **{k: v for k, v in d.items() if k not in ("layers", "terrain", "surface", "clutter", "targets")},
         )
     except TypeError as exc:
