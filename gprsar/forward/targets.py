@@ -264,7 +264,7 @@ def target_scatterers(scene: Scene, target: Target, index: int, facet_size: floa
         depth_in = depth_in + h
         trans *= 1.0 - g * g
         n_above = n_k
-    return ScattererSet.concat(faces)
+    return ScattererSet.concat(faces) if faces else empty_set()  # a target of the soil's own permittivity
 
 
 def scene_target_scatterers(scene: Scene, facet_size: float, f_centre: float) -> ScattererSet:
