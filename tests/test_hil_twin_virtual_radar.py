@@ -112,6 +112,10 @@ def test_virtual_radar_frames_are_the_forward_model_at_the_true_pose(tmp_path):
     np.savez(tmp_path / "other.npz", t=te)
     with pytest.raises(ValueError, match="not a virtual-radar truth file: no cycle, step, channel, tx_pos"):
         read_radar_truth(tmp_path / "other.npz")
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes((tmp_path / "truth.npz").read_bytes()[:300])  # a copy cut short
+    with pytest.raises(ValueError, match="not a readable virtual-radar truth file"):
+        read_radar_truth(cut)
 
 
 def test_twin_and_offline_runner_synthesise_the_same_ground():

@@ -26,6 +26,7 @@ import logging
 import math
 import multiprocessing
 import time
+import zipfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -268,11 +269,14 @@ TRUTH_KEYS = ("cycle", "step", "channel", "t", "tx_pos", "rx_pos")  # VirtualRad
 
 def read_radar_truth(path: str | Path) -> dict[str, np.ndarray]:
     """The virtual radar's truth file (VirtualRadar.save_truth) as arrays; ValueError naming what is missing."""
-    with np.load(path) as z:
-        missing = [k for k in TRUTH_KEYS if k not in z.files]
-        if missing:
-            raise ValueError(f"{path} is not a virtual-radar truth file: no {', '.join(missing)}")
-        truth = {k: z[k] for k in TRUTH_KEYS}
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in TRUTH_KEYS if k not in z.files]
+            if missing:
+                raise ValueError(f"{path} is not a virtual-radar truth file: no {', '.join(missing)}")
+            truth = {k: z[k] for k in TRUTH_KEYS}
+    except (OSError, EOFError, zipfile.BadZipFile) as exc:  # not an npz, or cut short
+        raise ValueError(f"{path} is not a readable virtual-radar truth file ({exc})") from exc
     n = truth["t"].shape[0]
     if any(truth[k].shape[0] != n for k in TRUTH_KEYS):
         raise ValueError(f"{path}: truth arrays of different lengths")
