@@ -129,10 +129,6 @@ class Target:
     # empty: homogeneous eps_r
     interior: tuple[tuple[float, float], ...] = ()
 
-    def interior_layers(self) -> tuple[tuple[float, float], ...]:
-        """(thickness [m], eps_r [-]) of the layers under the top face, top to bottom (one if homogeneous)."""
-        return self.interior if self.interior else ((self.vertical_extent(), self.eps_r),)
-
     def footprint_half_extents(self) -> tuple[float, float]:
         """Half sizes (along x, along y) [m] of the axis-aligned box that holds the target's horizontal footprint."""
         if self.shape in ("disk", "sphere") or (self.shape == "cylinder" and self.length <= 0):

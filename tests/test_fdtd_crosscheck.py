@@ -535,7 +535,6 @@ def pmn3d(tmp_path_factory):
     ref = ray_trace(half, radar, tx, rx)[1]
     ray = {"surface": ref, "pmn_nometal": ray_trace(replace(half, targets=(layered,)), radar, tx, rx)[1] - ref,
            "plain": ray_trace(replace(half, targets=(plain,)), radar, tx, rx)[1] - ref}
-    ray["pmn"] = ray["pmn_nometal"]
     rayf = {k: MU0 * ST3_FINE.dx / (4 * math.pi) * dipole_field(y, radar.dt, 3) for k, y in ray.items()}
     return dict(t=t, dt=radar.dt, fdtd=fd, ray=ray, rayf=rayf, sc=sc, fc=radar.ricker_fc, tx=tx, rx=rx, voxel=v)
 

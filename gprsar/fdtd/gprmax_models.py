@@ -208,16 +208,16 @@ def build_model(scene: Scene, tx_enu: np.ndarray, rx_enu: np.ndarray, extent: tu
     return FdtdModel("\n".join(lines) + "\n", tx, rx, "Ez" if s.dims == 2 else "Ex", s, n_cells)
 
 
-def _target_lines(tg: Target, k: int, fx, dims: int) -> list[str]:
-    """gprMax geometry lines of one target (metal -> pec, dielectric -> its own material; a layered interior ->
-    one slab per layer, top to bottom)."""
+def _target_lines(tg: Target, k: int | str, fx, dims: int) -> list[str]:
+    """gprMax geometry lines of one target (metal -> pec, dielectric -> its own material "target<k>"; a layered
+    interior -> one slab per layer, top to bottom, materials "target<k>_<layer>")."""
     if tg.interior:
         if tg.material != "dielectric":
             raise ValueError(f"target {tg.label!r}: a layered interior needs a dielectric target")
         out, top = [], 0.0
         for j, (h, eps) in enumerate(tg.interior):
             layer = replace(tg, depth=tg.depth + top, height=h, eps_r=eps, interior=())
-            out += [line.replace(f"target{k}", f"target{k}_{j}") for line in _target_lines(layer, k, fx, dims)]
+            out += _target_lines(layer, f"{k}_{j}", fx, dims)
             top += h
         return out
     if tg.material == "metal":

@@ -242,7 +242,7 @@ def target_scatterers(scene: Scene, target: Target, index: int, facet_size: floa
     if target.interior and lying:
         raise ValueError(f"target {target.label!r}: a layered interior needs a disk, box or standing cylinder")
     # one face per interface, top to bottom: soil -> layer 1 -> ... -> layer n -> soil (module doc)
-    layers = target.interior_layers() if not lying else ((None, target.eps_r),)
+    layers = target.interior or ((None, target.eps_r),)  # None: the target's own thickness under each facet
     n_above, depth_in, tau, loss, trans = n_s, np.zeros(u.size), 0.0, 0.0, 1.0
     faces = []
     for k in range(len(layers) + 1):
@@ -257,13 +257,12 @@ def target_scatterers(scene: Scene, target: Target, index: int, facet_size: floa
         if last:
             break
         h = thick if layers[k][0] is None else np.full(u.size, layers[k][0])
-        n_k = n_below
         a_k = attenuation_constant(layers[k][1], target.sigma, f_centre)
-        tau = tau + 2.0 * h * (n_k - n_s) / C0
+        tau = tau + 2.0 * h * (n_below - n_s) / C0
         loss = loss + 2.0 * h * (a_k - a_s)
         depth_in = depth_in + h
         trans *= 1.0 - g * g
-        n_above = n_k
+        n_above = n_below
     return ScattererSet.concat(faces) if faces else empty_set()  # a target of the soil's own permittivity
 
 

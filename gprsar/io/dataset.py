@@ -130,19 +130,22 @@ def targets_to_table(targets: Sequence[Target]) -> dict[str, np.ndarray]:
     """Column table of targets (str columns as object arrays, float columns float64; sizes in m, angles deg)."""
     table: dict[str, np.ndarray] = {}
     for name in TARGET_STR_COLUMNS:
-        text = (lambda t: json.dumps([list(layer) for layer in t.interior])) if name == "interior" else \
-            (lambda t, name=name: str(getattr(t, name)))
-        table[name] = np.array([text(t) for t in targets], dtype=object)
+        table[name] = np.array([json.dumps([list(layer) for layer in t.interior]) if name == "interior"
+                                else str(getattr(t, name)) for t in targets], dtype=object)
     for name in TARGET_FLOAT_COLUMNS:
         table[name] = np.array([float(getattr(t, name)) for t in targets], dtype=np.float64)
     return table
 
 
+def _interior(layers: Sequence[Sequence[float]]) -> tuple[tuple[float, float], ...]:
+    """Target.interior from its JSON form, [[thickness m, eps_r], ...]."""
+    return tuple((float(h), float(e)) for h, e in layers)
+
+
 def _interior_from_text(text: str) -> tuple[tuple[float, float], ...]:
     """A target's layered interior from its /truth/targets JSON text; DatasetFormatError if it is not one."""
     try:
-        layers = json.loads(text) if text else []
-        return tuple((float(h), float(e)) for h, e in layers)
+        return _interior(json.loads(text) if text else [])
     except (ValueError, TypeError) as exc:
         raise DatasetFormatError(f"/truth/targets interior is not a list of [thickness, eps_r]: {text!r}") from exc
 
@@ -189,9 +192,7 @@ def scene_from_dict(d: Mapping[str, Any]) -> Scene:
             terrain=Terrain(**terrain),
             surface=Surface(**d.get("surface", {})),
             clutter=Clutter(**d.get("clutter", {})),
-            targets=tuple(Target(**(dict(t) | ({"interior": tuple(tuple(float(x) for x in layer)
-                                                                         for layer in t["interior"])}
-                                                  if "interior" in t else {})))
+            targets=tuple(Target(**(dict(t) | {"interior": _interior(t.get("interior", ()))}))
                           for t in d.get("targets", [])),
             **{k: v for k, v in d.items() if k not in ("layers", "terrain", "surface", "clutter", "targets")},
         )
